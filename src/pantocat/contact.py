@@ -1,0 +1,54 @@
+"""The one pantograph–contact-wire contact law used everywhere in pantocat.
+
+Penalty (Hertz-linearised) unilateral contact, thesis §2.4 eq. (2.18) for the
+meaning of the contact stiffness ``kc``; sign convention of
+``/work/shared/design/INTERFACE.md``: ``z`` up positive, the returned force is
+the force with which the pantograph head pushes the contact wire **up**
+(>= 0, 0 = loss of contact)::
+
+    F = max(0, kc * (z_head - z_wire) + dc * (v_head - v_wire))
+
+The penetration ``z_head - z_wire`` is positive when the head is "inside" the
+wire.  No other module may re-implement this formula; the pantograph model,
+the FMUs and the co-simulation all call :func:`contact_force`.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+#: Default contact stiffness [N/m] (thesis Fig. 2.5 value, INTERFACE.md default).
+DEFAULT_KC = 50e3
+
+__all__ = ["DEFAULT_KC", "contact_force"]
+
+
+def contact_force(z_head, z_wire, v_head=0.0, v_wire=0.0, kc=DEFAULT_KC, dc=0.0):
+    """Unilateral penalty contact force between pantograph head and contact wire.
+
+    Parameters
+    ----------
+    z_head, z_wire : float or array_like
+        Vertical position of the pantograph head and of the contact wire at the
+        contact point [m], up positive.
+    v_head, v_wire : float or array_like, optional
+        Vertical velocities [m/s], up positive (default 0).
+    kc : float or array_like, optional
+        Contact stiffness [N/m] (default :data:`DEFAULT_KC` = 50 kN/m), eq. (2.18).
+    dc : float or array_like, optional
+        Contact damping [N s/m] (default 0).
+
+    Returns
+    -------
+    float or numpy.ndarray
+        ``max(0, kc*(z_head - z_wire) + dc*(v_head - v_wire))`` [N]; a Python
+        ``float`` when every input is scalar, otherwise an array of the
+        broadcast shape.  The law is unilateral: a negative linear force (the
+        wire would have to pull the head) is clipped to 0 = loss of contact.
+    """
+    f = np.asarray(kc, dtype=float) * (np.asarray(z_head, dtype=float) - np.asarray(z_wire, dtype=float)) \
+        + np.asarray(dc, dtype=float) * (np.asarray(v_head, dtype=float) - np.asarray(v_wire, dtype=float))
+    f = np.maximum(f, 0.0)
+    if f.ndim == 0:
+        return float(f)
+    return f
