@@ -1,0 +1,437 @@
+"""Lumped N-mass pantograph chain and its exact piecewise-linear time stepper.
+
+Model (thesis §2.1, Table 2.1, matrices of eq. (2.14))
+-----------------------------------------------------
+Mass 1 is the frame: spring ``k1`` / damper ``d1`` to the (fixed) roof and the
+static uplift force ``F0`` act on it.  Mass ``N`` is the head, in contact with
+the wire through the penalty law of :mod:`pantocat.contact`.  Chain spring
+``k_i`` / damper ``d_i`` (i = 2..N) connect mass ``i-1`` and mass ``i``.  With
+``z`` up positive the equations of motion are
+
+.. math::  M \\ddot z + D \\dot z + K z = g - e_N F_c,
+           \\qquad F_c = \\max(0, k_c (z_N - z_w) + d_c (\\dot z_N - \\dot z_w))
+
+where ``M = diag(m)``, ``D`` and ``K`` are the tridiagonal chain matrices of
+eq. (2.14) *without* the contact stiffness, ``g`` the constant static load and
+``F_c`` the contact force (:func:`pantocat.contact.contact_force`, >= 0 pushes
+the wire up, so it pushes the head down).  While in contact the system is the
+linear system of eq. (2.14) (``kc`` on the head diagonal, the wire height as
+input ``kc z_w``); after loss of contact it is the free chain.
+
+Static state and coordinates
+----------------------------
+The INTERFACE contract says the pantograph starts "in static equilibrium pressed
+with F0 against the wire height it is given at initialization": the static
+contact force is ``F0`` (the EN 50367 mean-force target, README table), i.e. the
+roof spring ``k1`` carries no static load at the initial height and the chain
+springs 2..N carry the preload ``F0`` in compression.  ``k1`` only acts on
+*changes* of the frame height (the height dependence of the uplift force): if
+the wire is moved statically by ``dz`` the contact force becomes
+``F0 - k_s dz`` with ``1/k_s = 1/k1 + ... + 1/kN + 1/kc``.
+
+Coordinates: ``z_head`` is the absolute head height (it enters the contact law).
+The heights of masses 1..N-1 are measured on the same datum *from their static
+positions*: at the initial equilibrium every mass has ``z_i = z_head``.  (The
+unknown geometric rest lengths of a real pantograph are absorbed in the spring
+preloads; they do not enter the dynamics.)  In these coordinates the constant
+load is ``g = e_1 k1 z_ref + e_N F0`` with ``z_ref`` the initial head height:
+``e_1 k1 z_ref`` is the roof-spring anchor, ``e_N F0 - e_1 F0`` the internal
+preload of the chain springs, ``e_1 F0`` the external uplift force.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+import scipy.linalg
+
+from .contact import DEFAULT_KC, contact_force
+from .errors import Problems, SolverError
+
+__all__ = [
+    "PantographParams",
+    "PantographModel",
+    "mass_matrix",
+    "damping_matrix",
+    "stiffness_matrix",
+    "modal_frequencies",
+]
+
+
+@dataclass
+class PantographParams:
+    """Lumped-mass pantograph data (thesis Table 2.1 layout).
+
+    Parameters
+    ----------
+    m : array_like
+        Masses ``m1..mN`` [kg]; ``m[0]`` is the frame, ``m[-1]`` the head.
+    k : array_like
+        Stiffnesses ``k1..kN`` [N/m]; ``k1`` to the roof, ``k_i`` between mass
+        ``i-1`` and mass ``i``.
+    d : array_like
+        Damping coefficients ``d1..dN`` [N s/m], same layout as ``k``.
+    F0 : float
+        Static uplift force on mass 1 [N]; equals the static contact force.
+    """
+
+    m: np.ndarray
+    k: np.ndarray
+    d: np.ndarray
+    F0: float = 169.0
+
+    def __post_init__(self):
+        self.m = np.atleast_1d(np.asarray(self.m, dtype=float)).copy()
+        self.k = np.atleast_1d(np.asarray(self.k, dtype=float)).copy()
+        self.d = np.atleast_1d(np.asarray(self.d, dtype=float)).copy()
+        self.F0 = float(self.F0)
+
+    @property
+    def n(self) -> int:
+        """Number of masses ``N``."""
+        return int(self.m.size)
+
+    @classmethod
+    def en50318(cls) -> "PantographParams":
+        """The thesis Table 2.1 pantograph ("as defined in EN 50318").
+
+        m = 20/10/6 kg, d = 100/0.1/45 N s/m, k = 160/15500/7000 N/m, F0 = 169 N.
+        """
+        return cls(m=[20.0, 10.0, 6.0], k=[160.0, 15500.0, 7000.0], d=[100.0, 0.1, 45.0], F0=169.0)
+
+    def validate(self, source: str | None = None) -> "PantographParams":
+        """Check the data; raise :class:`~pantocat.errors.ValidationError` listing every problem.
+
+        Rules: N >= 1; ``m``, ``k``, ``d`` 1-D with equal length N; masses and
+        stiffnesses finite and > 0; damping finite and >= 0; ``F0`` finite.
+
+        Returns
+        -------
+        PantographParams
+            ``self`` (for chaining).
+        """
+        p = Problems(source)
+        for name in ("m", "k", "d"):
+            a = getattr(self, name)
+            if a.ndim != 1:
+                p.add(name, f"must be a 1-D sequence, got shape {a.shape}")
+        if self.m.size < 1:
+            p.add("m", "needs at least one mass (N >= 1)")
+        if not (self.m.size == self.k.size == self.d.size):
+            p.add("k/d", f"m, k and d must have equal length N, got {self.m.size}, {self.k.size}, {self.d.size}")
+        for name, lo in (("m", "> 0 kg"), ("k", "> 0 N/m")):
+            a = getattr(self, name)
+            for i, v in enumerate(a.ravel()):
+                if not (np.isfinite(v) and v > 0):
+                    p.add(f"{name}{i + 1}", f"must be finite and {lo}, got {v!r}")
+        for i, v in enumerate(self.d.ravel()):
+            if not (np.isfinite(v) and v >= 0):
+                p.add(f"d{i + 1}", f"must be finite and >= 0 N s/m, got {v!r}")
+        if not np.isfinite(self.F0):
+            p.add("F0", f"must be a finite force in N, got {self.F0!r}")
+        p.raise_if_any()
+        return self
+
+
+def _chain(values: np.ndarray) -> np.ndarray:
+    """Tridiagonal chain matrix of eq. (2.14): ``values[0]`` to ground, ``values[i]`` between i-1 and i."""
+    n = values.size
+    a = np.zeros((n, n))
+    a[0, 0] += values[0]
+    for i in range(1, n):
+        a[i - 1, i - 1] += values[i]
+        a[i, i] += values[i]
+        a[i - 1, i] -= values[i]
+        a[i, i - 1] -= values[i]
+    return a
+
+
+def mass_matrix(params: PantographParams) -> np.ndarray:
+    """Diagonal mass matrix ``diag(m1..mN)`` of eq. (2.14) [kg]."""
+    params.validate()
+    return np.diag(params.m)
+
+
+def damping_matrix(params: PantographParams) -> np.ndarray:
+    """Chain damping matrix of eq. (2.14) [N s/m] (no contact damping)."""
+    params.validate()
+    return _chain(params.d)
+
+
+def stiffness_matrix(params: PantographParams, kc: float = 0.0) -> np.ndarray:
+    """Chain stiffness matrix of eq. (2.14) [N/m] with ``kc`` added on the head diagonal.
+
+    Parameters
+    ----------
+    params : PantographParams
+    kc : float, optional
+        Contact stiffness [N/m]; 0 (default) gives the free chain.
+    """
+    params.validate()
+    k = _chain(params.k)
+    k[-1, -1] += float(kc)
+    return k
+
+
+def modal_frequencies(params: PantographParams, kc: float = DEFAULT_KC) -> np.ndarray:
+    """Undamped natural frequencies [Hz] of the chain pressed on a rigid wire, sorted ascending.
+
+    Solves ``K(kc) phi = w^2 M phi`` with the matrices of eq. (2.14).  For large
+    ``kc`` the highest ("contact") mode tends to ``sqrt(kc/m_N)/(2 pi)``
+    (thesis §2.4).
+    """
+    w2 = scipy.linalg.eigh(stiffness_matrix(params, kc), mass_matrix(params), eigvals_only=True)
+    return np.sort(np.sqrt(np.clip(w2, 0.0, None)) / (2.0 * np.pi))
+
+
+def _check_scalar(p: Problems, name: str, value, lo: float, strict: bool, unit: str) -> float:
+    try:
+        v = float(value)
+    except (TypeError, ValueError):
+        p.add(name, f"must be a number in {unit}, got {value!r}")
+        return float("nan")
+    ok = np.isfinite(v) and (v > lo if strict else v >= lo)
+    if not ok:
+        p.add(name, f"must be finite and {'>' if strict else '>='} {lo:g} {unit}, got {value!r}")
+    return v
+
+
+class PantographModel:
+    """Time-stepping pantograph chain with unilateral penalty contact.
+
+    Parameters
+    ----------
+    params : PantographParams
+        Chain data (validated here).
+    kc : float, optional
+        Contact stiffness [N/m], > 0 (default 50 kN/m).
+    dc : float, optional
+        Contact damping [N s/m], >= 0 (default 0).
+    unilateral : bool, optional
+        True (default, the physical law): the contact can only push.  False:
+        the contact spring also pulls (bilateral, linear) — only for verifying
+        linear frequency-domain theory (:mod:`pantocat.geometric_force`) on
+        profiles that would otherwise lose contact.
+
+    Notes
+    -----
+    **Integrator.**  In each of its two states (in contact / free) the chain is a
+    linear time-invariant system ``x' = A x + B u`` with ``x = [z, v]`` and the
+    input ``u = [z_w, v_w, g]``.  Over a step the wire input is held constant at
+    the value passed to :meth:`step`, i.e. a zero-order hold of the
+    *end-of-step* value (the value the co-simulation master provides at the
+    communication point).  For that held input the step is computed *exactly*
+    from the matrix exponential of the augmented matrix ``[[A, B], [0, 0]]*dt``
+    (``scipy.linalg.expm``, cached per ``dt`` and state): no stability limit,
+    no numerical damping, error at round-off level with respect to the held
+    input.  Versus a continuously varying wire height the hold is first-order
+    accurate (amplitude error ~ (w dt)^2/24, phase lead of dt/2).
+
+    **Contact switching.**  Each step is first predicted with the in-contact
+    system (kc, dc in).  If the contact force at the end of that step would be
+    negative, the step is redone from the same start state with the free chain
+    (no kc, dc).  The contact state is therefore decided once per step from the
+    end-of-step condition: between switches the solution is exact, the switch
+    instants are located only to within one step (first-order error O(dt) in
+    the separation / impact time).  Use a step well below the contact period
+    ``2 pi sqrt(m_N/kc)`` when contact losses matter.
+    """
+
+    def __init__(self, params: PantographParams, kc: float = DEFAULT_KC, dc: float = 0.0, unilateral: bool = True):
+        params.validate()
+        p = Problems("PantographModel")
+        self.kc = _check_scalar(p, "kc", kc, 0.0, True, "N/m")
+        self.dc = _check_scalar(p, "dc", dc, 0.0, False, "N s/m")
+        p.raise_if_any()
+        self.params = PantographParams(params.m, params.k, params.d, params.F0)
+        self.unilateral = bool(unilateral)
+        n = self.params.n
+        self._n = n
+        self._M = mass_matrix(self.params)
+        self._Kchain = stiffness_matrix(self.params, 0.0)
+        self._Dchain = damping_matrix(self.params)
+        en = np.zeros(n)
+        en[-1] = 1.0
+        self._en = en
+        self._cache: dict[tuple[float, bool], tuple[np.ndarray, np.ndarray]] = {}
+        self.initialize(0.0)
+
+    # ------------------------------------------------------------------ set-up
+    def _system(self, contact: bool) -> tuple[np.ndarray, np.ndarray]:
+        """Continuous first-order matrices ``A`` (2N x 2N) and ``B`` (2N x (2+N))."""
+        n = self._n
+        kc = self.kc if contact else 0.0
+        dc = self.dc if contact else 0.0
+        K = self._Kchain + kc * np.outer(self._en, self._en)
+        D = self._Dchain + dc * np.outer(self._en, self._en)
+        minv = np.diag(1.0 / self.params.m)
+        A = np.zeros((2 * n, 2 * n))
+        A[:n, n:] = np.eye(n)
+        A[n:, :n] = -minv @ K
+        A[n:, n:] = -minv @ D
+        # inputs: z_w (force kc*z_w on the head), v_w (dc*v_w on the head), g (N constant loads)
+        E = np.zeros((n, 2 + n))
+        E[:, 0] = kc * self._en
+        E[:, 1] = dc * self._en
+        E[:, 2:] = np.eye(n)
+        B = np.zeros((2 * n, 2 + n))
+        B[n:, :] = minv @ E
+        return A, B
+
+    def _discrete(self, dt: float, contact: bool) -> tuple[np.ndarray, np.ndarray]:
+        """Exact ZOH discretisation ``x+ = Phi x + Gamma u`` (cached per dt and state)."""
+        key = (dt, contact)
+        hit = self._cache.get(key)
+        if hit is None:
+            A, B = self._system(contact)
+            ns, ni = A.shape[0], B.shape[1]
+            S = np.zeros((ns + ni, ns + ni))
+            S[:ns, :ns] = A
+            S[:ns, ns:] = B
+            E = scipy.linalg.expm(S * dt)
+            hit = (E[:ns, :ns].copy(), E[:ns, ns:].copy())
+            if len(self._cache) > 64:  # variable-step masters: keep the cache bounded
+                self._cache.clear()
+            self._cache[key] = hit
+        return hit
+
+    def initialize(self, z_wire0: float, v_wire0: float = 0.0) -> None:
+        """Put the pantograph in static equilibrium pressed with ``F0`` on a wire at ``z_wire0``.
+
+        The head penetration is ``F0/kc``; the roof-spring anchor is placed so
+        that ``k1`` carries no static load (module docstring).  The equilibrium
+        is obtained by solving ``K(kc) z = g + e_N kc z_wire0`` (eq. (2.14) at
+        w = 0) and checked: all velocities 0, contact force = ``F0``.
+        ``v_wire0`` is stored as the current wire velocity input (it enters the
+        reported force only through ``dc``).
+
+        Raises
+        ------
+        ValidationError
+            Non-finite inputs, or ``F0 <= 0`` (no contact can be established).
+        SolverError
+            The static solution does not reproduce ``F0`` (should not happen).
+        """
+        p = Problems("PantographModel.initialize")
+        zw = _check_scalar(p, "z_wire0", z_wire0, -np.inf, True, "m")
+        vw = _check_scalar(p, "v_wire0", v_wire0, -np.inf, True, "m/s")
+        if not (self.params.F0 > 0):
+            p.add("F0", f"must be > 0 N to press the head on the wire, got {self.params.F0!r}")
+        p.raise_if_any()
+        F0 = self.params.F0
+        z_ref = zw + F0 / self.kc  # head height with penetration F0/kc
+        g = np.zeros(self._n)
+        g[0] += self.params.k[0] * z_ref
+        g[-1] += F0
+        K = self._Kchain + self.kc * np.outer(self._en, self._en)
+        z = np.linalg.solve(K, g + self._en * self.kc * zw)
+        f = contact_force(z[-1], zw, 0.0, 0.0, self.kc, 0.0)
+        if not np.isclose(f, F0, rtol=1e-9, atol=1e-9 * max(1.0, abs(F0))):
+            raise SolverError(f"static equilibrium gives contact force {f} N instead of F0 = {F0} N")
+        self._g = g
+        self._z = z
+        self._v = np.zeros(self._n)
+        self._zw = zw
+        self._vw = vw
+        self._t = 0.0
+        self.n_loss = 0
+        self.in_contact = True
+
+    # ---------------------------------------------------------------- stepping
+    def step(self, dt: float, z_wire: float, v_wire: float = 0.0) -> None:
+        """Advance one step of length ``dt`` with the wire input held at (``z_wire``, ``v_wire``).
+
+        The input is a zero-order hold of the end-of-step value over the whole
+        step; the step itself is exact for that input (class Notes).  Returns
+        nothing; read :attr:`F_contact`, :attr:`z_head`, ... afterwards.
+        """
+        p = Problems("PantographModel.step")
+        dt = _check_scalar(p, "dt", dt, 0.0, True, "s")
+        zw = _check_scalar(p, "z_wire", z_wire, -np.inf, True, "m")
+        vw = _check_scalar(p, "v_wire", v_wire, -np.inf, True, "m/s")
+        p.raise_if_any()
+        x = np.concatenate([self._z, self._v])
+        u = np.concatenate([[zw, vw], self._g])
+        phi, gam = self._discrete(dt, True)
+        xn = phi @ x + gam @ u
+        n = self._n
+        lin = self.kc * (xn[n - 1] - zw) + self.dc * (xn[2 * n - 1] - vw)
+        contact = True
+        if self.unilateral and lin < 0.0:
+            phi, gam = self._discrete(dt, False)
+            xn = phi @ x + gam @ u
+            contact = False
+        if not np.all(np.isfinite(xn)):
+            raise SolverError(f"non-finite pantograph state at t = {self._t + dt} s")
+        self._z = xn[:n].copy()
+        self._v = xn[n:].copy()
+        self._zw, self._vw = zw, vw
+        self._t += dt
+        self.in_contact = contact
+        if self.F_contact == 0.0:
+            self.n_loss += 1
+
+    # ------------------------------------------------------------- read-outs
+    @property
+    def z(self) -> np.ndarray:
+        """Heights of masses 1..N [m] (copy; coordinates as in the module docstring)."""
+        return self._z.copy()
+
+    @property
+    def v(self) -> np.ndarray:
+        """Vertical velocities of masses 1..N [m/s] (copy)."""
+        return self._v.copy()
+
+    @property
+    def z_head(self) -> float:
+        """Absolute head height [m]."""
+        return float(self._z[-1])
+
+    @property
+    def v_head(self) -> float:
+        """Head vertical velocity [m/s]."""
+        return float(self._v[-1])
+
+    @property
+    def t(self) -> float:
+        """Time since :meth:`initialize` [s]."""
+        return self._t
+
+    @property
+    def F_contact(self) -> float:
+        """Contact force [N] from :func:`pantocat.contact.contact_force` (head state, last wire input)."""
+        if not self.unilateral:  # verification mode: linear (signed) spring force
+            return float(self.kc * (self._z[-1] - self._zw) + self.dc * (self._v[-1] - self._vw))
+        return contact_force(self._z[-1], self._zw, self._v[-1], self._vw, self.kc, self.dc)
+
+    # -------------------------------------------------------------- rollback
+    def get_state(self) -> dict:
+        """Snapshot of the full state as a dict of copies (for FMU rollback / ``fmi2GetFMUstate``)."""
+        return {
+            "z": self._z.copy(),
+            "v": self._v.copy(),
+            "g": self._g.copy(),
+            "z_wire": float(self._zw),
+            "v_wire": float(self._vw),
+            "t": float(self._t),
+            "n_loss": int(self.n_loss),
+            "in_contact": bool(self.in_contact),
+        }
+
+    def set_state(self, state: dict) -> None:
+        """Restore a snapshot from :meth:`get_state` (arrays are copied, the dict can be reused)."""
+        p = Problems("PantographModel.set_state")
+        for key in ("z", "v", "g"):
+            a = np.asarray(state.get(key, []), dtype=float)
+            if a.shape != (self._n,):
+                p.add(key, f"must be an array of length N = {self._n}, got shape {a.shape}")
+        p.raise_if_any()
+        self._z = np.array(state["z"], dtype=float)
+        self._v = np.array(state["v"], dtype=float)
+        self._g = np.array(state["g"], dtype=float)
+        self._zw = float(state["z_wire"])
+        self._vw = float(state["v_wire"])
+        self._t = float(state.get("t", 0.0))
+        self.n_loss = int(state.get("n_loss", 0))
+        self.in_contact = bool(state.get("in_contact", True))
