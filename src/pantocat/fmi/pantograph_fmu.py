@@ -1,0 +1,122 @@
+"""``Pantograph`` FMU: thin adapter over :class:`pantocat.pantograph.PantographModel`.
+
+Interface (INTERFACE.md, "Pantograph.fmu"; N = 3 masses, thesis Table 2.1)
+--------------------------------------------------------------------------
+
+=================  =========  =======  ==========================================
+name               causality  unit     meaning
+=================  =========  =======  ==========================================
+``m1..m3``         parameter  kg       masses, 1 = frame, 3 = head (> 0)
+``k1..k3``         parameter  N/m      k1 roof spring, k_i between i-1 and i (> 0)
+``d1..d3``         parameter  N.s/m    dampers, same layout (>= 0)
+``F0``             parameter  N        static uplift force on mass 1 (> 0)
+``kc``             parameter  N/m      contact stiffness (> 0, default 50 kN/m)
+``dc``             parameter  N.s/m    contact damping (>= 0, default 0)
+``z_wire``         input      m        contact-wire height at the contact point
+``v_wire``         input      m/s      contact-wire vertical velocity there
+``F_contact``      output     N        ``max(0, kc (z_head - z_wire) + dc (v_head - v_wire))``
+``z_head``         output     m        head height (absolute, up positive)
+``v_head``         output     m/s      head velocity
+``n_loss``         output     --       Integer: steps that ended without contact
+=================  =========  =======  ==========================================
+
+Initialization: at ``fmi2ExitInitializationMode`` the chain is put in static
+equilibrium pressed with ``F0`` against the ``z_wire`` (and ``v_wire``) input
+values set during initialization mode, so ``F_contact = F0`` before the first
+step.  Each ``fmi2DoStep(t, h)`` calls ``PantographModel.step(h, z_wire,
+v_wire)`` with the inputs held over the step (the values set at ``t``; see the
+model's docstring for the exact zero-order-hold stepping).  Outputs are
+computed only in ``do_step`` (no direct feedthrough: ``dependencies=""``).
+
+Default values: EN 50318 pantograph of thesis Table 2.1
+(:meth:`PantographParams.en50318`).
+"""
+
+from __future__ import annotations
+
+from .base import PantocatSlave
+
+N_MASSES = 3
+
+
+def _positive(value):
+    return None if value > 0 else f"{value!r} must be > 0"
+
+
+class Pantograph(PantocatSlave):
+    """Lumped 3-mass pantograph with penalty contact (co-simulation FMU)."""
+
+    description = ("pantocat lumped-mass pantograph (N = 3, thesis Table 2.1) with "
+                   "penalty contact F = max(0, kc (z_head - z_wire) + dc (v_head - v_wire))")
+
+    def __init__(self, **kwargs):
+        super().__init__(**kwargs)
+        from ..contact import DEFAULT_KC
+        from ..pantograph import PantographParams
+
+        ref = PantographParams.en50318()
+        for i in range(N_MASSES):
+            self.param(f"m{i + 1}", ref.m[i], unit="kg", check=_positive,
+                       description=f"mass {i + 1} ({'frame' if i == 0 else 'head' if i == N_MASSES - 1 else 'intermediate'})")
+        for i in range(N_MASSES):
+            self.param(f"k{i + 1}", ref.k[i], unit="N/m", check=_positive,
+                       description="stiffness roof-frame" if i == 0 else f"stiffness between masses {i} and {i + 1}")
+        for i in range(N_MASSES):
+            self.param(f"d{i + 1}", ref.d[i], unit="N.s/m", min=0.0,
+                       description="damping roof-frame" if i == 0 else f"damping between masses {i} and {i + 1}")
+        self.param("F0", ref.F0, unit="N", check=_positive, description="static uplift force on mass 1")
+        self.param("kc", DEFAULT_KC, unit="N/m", check=_positive, description="contact stiffness")
+        self.param("dc", 0.0, unit="N.s/m", min=0.0, description="contact damping")
+        self.input("z_wire", 0.0, unit="m", description="contact-wire height at the contact point")
+        self.input("v_wire", 0.0, unit="m/s", description="contact-wire vertical velocity at the contact point")
+        self.output("F_contact", ref.F0, unit="N", description="contact force on the wire (>= 0, up)")
+        self.output("z_head", 0.0, unit="m", description="pantograph head height")
+        self.output("v_head", 0.0, unit="m/s", description="pantograph head vertical velocity")
+        self.output("n_loss", 0, type=int, description="number of steps ending without contact")
+        self.model = None
+
+    def _params(self):
+        from ..pantograph import PantographParams
+
+        v = self.v
+        return PantographParams(
+            m=[v[f"m{i + 1}"] for i in range(N_MASSES)],
+            k=[v[f"k{i + 1}"] for i in range(N_MASSES)],
+            d=[v[f"d{i + 1}"] for i in range(N_MASSES)],
+            F0=v["F0"],
+        )
+
+    def validate(self, problems):
+        from ..errors import ValidationError
+
+        try:
+            self._params().validate()
+        except ValidationError as exc:
+            for p in exc.problems:
+                name, _, msg = p.partition(": ")
+                problems.add(name, msg)
+
+    def on_initialize(self):
+        from ..pantograph import PantographModel
+
+        self.model = PantographModel(self._params(), kc=self.v["kc"], dc=self.v["dc"])
+        self.model.initialize(self.v["z_wire"], self.v["v_wire"])
+        self._publish()
+
+    def on_step(self, t, h):
+        self.model.step(h, self.v["z_wire"], self.v["v_wire"])
+        self._publish()
+
+    def _publish(self):
+        m = self.model
+        self.v["F_contact"] = float(m.F_contact)
+        self.v["z_head"] = m.z_head
+        self.v["v_head"] = m.v_head
+        self.v["n_loss"] = int(m.n_loss)
+
+    def _state_extra(self):
+        return {"model": self.model.get_state()}
+
+    def _restore_extra(self, d):
+        self.model.set_state(d["model"])
+        self._publish()
