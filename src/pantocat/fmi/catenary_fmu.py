@@ -1,0 +1,172 @@
+"""``Catenary`` FMU: thin adapter over :class:`pantocat.catenary.CatenaryModel`.
+
+Interface (INTERFACE.md, "Catenary.fmu")
+----------------------------------------
+
+===================  =========  =====  ===============================================
+name                 causality  unit   meaning
+===================  =========  =====  ===============================================
+``config``           parameter  --     String: catenary description TOML path; empty =
+                                       built-in EN 50318 reference (relative paths are
+                                       resolved against the host's working directory)
+``speed``            parameter  m/s    pantograph speed, >= 0 (default 320 km/h)
+``x0``               parameter  m      pantograph position at the start time (default 0:
+                                       the first support; the reference model's analysed
+                                       section starts two spans later, so the first two
+                                       spans are the run-in)
+``scheme``           parameter  --     String: ``hht`` (default) or ``newmark``
+``alpha``            parameter  --     HHT-alpha in [-1/3, 0] (default -0.1)
+``element_length``   parameter  m      target FE length, in (0, span] (default 0.25)
+``probe_x[1..4]``    parameter  m      probe positions (default: central spans of the
+                                       reference: midspan, support, midspan, support)
+``F_contact``        input      N      contact force pushing the wire up at x_contact
+``z_wire``           output     m      contact-wire height at x_contact (static + dynamic)
+``v_wire``           output     m/s    contact-wire vertical velocity at x_contact
+``x_contact``        output     m      ``x0 + speed (t - t_start)``
+``probe_z[1..4]``    output     m      contact-wire height at each probe
+``probe_v[1..4]``    output     m/s    contact-wire velocity at each probe
+``uplift_max``       output     m      largest dynamic uplift so far at any support of
+                                       the analysed section
+===================  =========  =====  ===============================================
+
+Life cycle: the description is loaded and the FE model built (mesh, matrices,
+form-finding) at ``fmi2ExitInitializationMode``, never at import.  Before the
+first step every output is the static state at ``x0`` (``v = 0``,
+``uplift_max = 0``).  ``fmi2DoStep(t, h)`` requires ``t`` to be the end of
+the previous step (else the step is discarded with a log message), changes the
+integrator step to ``h`` if needed (factorizations are cached per step size),
+applies ``F_contact`` at ``x(t + h)`` (loads act at t_{n+1}) and evaluates
+every output at ``t + h``.  Leaving the modelled line ``[x_min, x_max]`` fails
+the instance with a message; a stop time given in ``fmi2SetupExperiment`` is
+checked against the line length at initialization.
+
+Time ``t`` is measured from the ``startTime`` of ``fmi2SetupExperiment``
+(``x_contact = x0`` there); with the usual start time 0 this is exactly
+``x0 + speed * t`` of the contract.
+"""
+
+from __future__ import annotations
+
+import math
+
+from .base import PantocatSlave
+
+N_PROBES = 4
+#: default probe positions [m]: central spans of the 10 x 55 m reference model
+DEFAULT_PROBES = (247.5, 275.0, 302.5, 330.0)
+#: step size the integrator is prepared with at initialization (changed at the first step)
+NOMINAL_DT = 1e-3
+
+
+def _finite_nonnegative(value):
+    return None if value >= 0 else f"{value!r} must be >= 0"
+
+
+def _positive(value):
+    return None if value > 0 else f"{value!r} must be > 0"
+
+
+class Catenary(PantocatSlave):
+    """Finite-element catenary (messenger + contact wire) with a moving point load."""
+
+    description = ("pantocat finite-element catenary (contact + messenger wire, droppers, "
+                   "supports) loaded by a moving pantograph contact force")
+
+    def __init__(self, **kwargs):
+        super().__init__(**kwargs)
+        self.string_param("config", "", description="catenary description TOML file; "
+                          "empty = built-in EN 50318 reference model")
+        self.param("speed", 320.0 / 3.6, unit="m/s", check=_finite_nonnegative,
+                   description="pantograph speed")
+        self.param("x0", 0.0, unit="m", description="pantograph position at the start time")
+        self.string_param("scheme", "hht", choices=("hht", "newmark"),
+                          description="time integration scheme: hht or newmark")
+        self.param("alpha", -0.1, min=-1.0 / 3.0, max=0.0,
+                   description="HHT-alpha (numerical damping), in [-1/3, 0]")
+        self.param("element_length", 0.25, unit="m", check=_positive,
+                   description="target finite-element length")
+        self.param_array("probe_x", DEFAULT_PROBES, unit="m",
+                         description="contact-wire monitoring probe position")
+        self.input("F_contact", 0.0, unit="N", description="upward contact force at x_contact")
+        self.output("z_wire", 0.0, unit="m", description="contact-wire height at x_contact")
+        self.output("v_wire", 0.0, unit="m/s", description="contact-wire velocity at x_contact")
+        self.output("x_contact", 0.0, unit="m", description="pantograph position x0 + speed*t")
+        self.output_array("probe_z", N_PROBES, unit="m", description="contact-wire height at probe")
+        self.output_array("probe_v", N_PROBES, unit="m/s", description="contact-wire velocity at probe")
+        self.output("uplift_max", 0.0, unit="m",
+                    description="largest contact-wire uplift so far at the analysed supports")
+        self.model = None
+        self.sim = None
+        self._stop_time = None
+
+    def setup_experiment(self, start_time, stop_time=None, tolerance=None):
+        super().setup_experiment(start_time, stop_time, tolerance)
+        self._stop_time = None if stop_time is None else float(stop_time)
+
+    # ------------------------------------------------------------------ hooks
+    def on_initialize(self):
+        from ..catenary import CatenaryModel, load_description
+        from ..errors import Problems
+
+        desc = load_description(self.v["config"])
+        self.model = CatenaryModel(desc, element_length=self.v["element_length"])
+        lo, hi = float(self.model.x_min), float(self.model.x_max)
+        p = Problems("Catenary parameters")
+        x0 = self.v["x0"]
+        if not lo <= x0 <= hi:
+            p.add("x0", f"{x0:g} m is outside the modelled line [{lo:g}, {hi:g}] m")
+        for name in self.names("probe_x"):
+            if not lo <= self.v[name] <= hi:
+                p.add(name, f"{self.v[name]:g} m is outside the modelled line [{lo:g}, {hi:g}] m")
+        stop = self._stop_time
+        if stop is not None and math.isfinite(stop) and stop > self._start_time and lo <= x0 <= hi:
+            x_end = x0 + self.v["speed"] * (stop - self._start_time)
+            if x_end > hi:
+                p.add("speed", f"the pantograph reaches x = {x_end:g} m at the stop time "
+                      f"{stop:g} s, beyond the end of the line {hi:g} m (lower speed or x0, or "
+                      "use a longer catenary)")
+        p.raise_if_any()
+        self.sim = self.model.dynamics(NOMINAL_DT, scheme=self.v["scheme"], alpha=self.v["alpha"])
+        self._supports = self.model.analysis_supports()
+        self._probes = [self.model.point(self.v[n]) for n in self.names("probe_x")]
+        self.v["uplift_max"] = 0.0
+        self._publish(x0)
+
+    def on_step(self, t, h):
+        x = self._x(t + h)
+        if not self.model.x_min <= x <= self.model.x_max:
+            from ..errors import ValidationError
+
+            raise ValidationError([f"x_contact: the pantograph left the modelled line "
+                                   f"[{self.model.x_min:g}, {self.model.x_max:g}] m at "
+                                   f"t = {t + h:g} s (x = {x:g} m)"], "Catenary")
+        if not math.isclose(self.sim.dt, h, rel_tol=1e-12, abs_tol=0.0):
+            self.sim.set_dt(h)
+        point = self.model.point(x)
+        self.sim.step_point(point, self.v["F_contact"])
+        uplift = self.sim.support_uplift()[self._supports]
+        if uplift.size:
+            self.v["uplift_max"] = max(self.v["uplift_max"], float(uplift.max()))
+        self._publish(x, point)
+
+    # ---------------------------------------------------------------- helpers
+    def _x(self, t):
+        return self.v["x0"] + self.v["speed"] * (t - self._start_time)
+
+    def _publish(self, x, point=None):
+        sim = self.sim
+        if point is None:
+            point = self.model.point(x)
+        self.v["x_contact"] = float(x)
+        self.v["z_wire"] = float(sim.height_at(point))
+        self.v["v_wire"] = float(sim.velocity_at(point))
+        for i, p in enumerate(self._probes, start=1):
+            self.v[f"probe_z[{i}]"] = float(sim.height_at(p))
+            self.v[f"probe_v[{i}]"] = float(sim.velocity_at(p))
+
+    # ------------------------------------------------------------------ state
+    def _state_extra(self):
+        return {"sim": self.sim.get_state()}
+
+    def _restore_extra(self, d):
+        self.sim.set_state(d["sim"])
