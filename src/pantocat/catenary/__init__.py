@@ -1,0 +1,23 @@
+"""Finite-element catenary: description, mesh, droppers, supports, statics, dynamics."""
+
+from .description import (
+    CatenaryDescription,
+    load_description,
+    parse_description,
+    reference_data,
+    reference_description,
+    single_wire_description,
+)
+from .model import CatenaryDynamics, CatenaryModel, Point
+
+__all__ = [
+    "CatenaryDescription",
+    "CatenaryDynamics",
+    "CatenaryModel",
+    "Point",
+    "load_description",
+    "parse_description",
+    "reference_data",
+    "reference_description",
+    "single_wire_description",
+]

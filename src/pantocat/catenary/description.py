@@ -1,0 +1,436 @@
+"""Catenary description: the documented TOML format, its data classes and validation.
+
+The format (all SI units; see ``pantocat/data/reference_catenary.toml`` for the
+built-in EN 50318 reference model with the source of every value)::
+
+    name = "..."                      # optional free text
+
+    [layout]
+    n_spans = 10                      # integer >= 1
+    span = 55.0                       # m, > 0
+    encumbrance = 1.2                 # m, > 0: messenger above contact wire at supports
+                                      #   (ignored for a single-wire description)
+
+    [[wires]]                         # 1 wire (role "contact") or 2 (contact + messenger)
+    name = "contact"
+    role = "contact"                  # "contact" | "messenger"
+    tension = 22000.0                 # N, > 0
+    mass_per_length = 1.35            # kg/m, > 0
+    EI = 195.0                        # N m^2, >= 0 (0 = string)
+    rho_I = 0.0                       # kg m, >= 0, rotary inertia of eq. (3.39) (optional)
+    end = "pinned"                    # "pinned" | "clamped" | "free" | "absorbing"
+                                      #   (or a list of two: [left, right])
+
+    [droppers]                        # optional (required with a messenger)
+    positions = [4.5, ...]            # m from each span's first support, strictly inside (0, span)
+    EA = 200000.0                     # N, > 0   (or: stiffness = ... N/m, same for all droppers)
+    mass_per_length = 0.117           # kg/m, >= 0
+    clamp_mass_contact = 0.165        # kg, >= 0
+    clamp_mass_messenger = 0.195      # kg, >= 0
+    tension_only = true               # slack in compression
+
+    [presag]                          # optional
+    target_sag = [0.0, 0.024, ...]    # m below registration height, one per dropper position
+                                      #   (or: midspan = 0.055 -> parabolic 4 p xi (1 - xi))
+
+    [supports]                        # optional, applied at every support x = i * span
+    steady_arm_stiffness = 2673.58    # N/m, >= 0 (contact wire to ground)
+    steady_arm_mass = 0.33            # kg, >= 0
+    messenger_support_stiffness = 5e5 # N/m, >= 0 (0 = no support spring)
+    messenger_support_mass = 0.0      # kg, >= 0
+
+    [damping]                         # Rayleigh, eq. (3.41): C = alpha M + beta K
+    alpha = 0.0125                    # 1/s, >= 0
+    beta = 1e-4                       # s, >= 0
+
+End conditions: ``pinned`` fixes the vertical displacement (rotation free),
+``clamped`` fixes both, ``free`` leaves both free (the tension still acts through the
+geometric stiffness), ``absorbing`` is a free end with a vertical dashpot
+``sqrt(T mu)`` that absorbs incident string waves without reflection (eq. (4.78)
+with m = 0 gives R = 0 for the matched impedance).
+
+Every field is validated on load: unknown keys, wrong types, non-positive
+tensions/masses/lengths, droppers outside a span, presag that cannot be met —
+all problems are collected and raised together as one
+:class:`pantocat.errors.ValidationError` naming each field and its allowed range.
+"""
+
+from __future__ import annotations
+
+import math
+import tomllib
+from dataclasses import dataclass, field
+from importlib import resources
+from pathlib import Path
+from typing import Any
+
+from ..errors import Problems, ValidationError
+
+END_TYPES = ("pinned", "clamped", "free", "absorbing")
+ROLES = ("contact", "messenger")
+
+
+@dataclass(frozen=True)
+class Wire:
+    """A tensioned Euler-Bernoulli wire (eq. (3.25))."""
+
+    name: str
+    role: str
+    tension: float
+    mass_per_length: float
+    EI: float
+    rho_I: float = 0.0
+    end_left: str = "pinned"
+    end_right: str = "pinned"
+
+    @property
+    def wave_speed(self) -> float:
+        """String wave speed sqrt(T/mu), eq. (3.22)."""
+        return math.sqrt(self.tension / self.mass_per_length)
+
+    @property
+    def impedance(self) -> float:
+        """Wave impedance T/c = sqrt(T mu) (§4.1)."""
+        return math.sqrt(self.tension * self.mass_per_length)
+
+
+@dataclass(frozen=True)
+class Droppers:
+    positions: tuple[float, ...] = ()
+    EA: float | None = 200e3
+    stiffness: float | None = None
+    mass_per_length: float = 0.0
+    clamp_mass_contact: float = 0.0
+    clamp_mass_messenger: float = 0.0
+    tension_only: bool = True
+
+    def spring_stiffness(self, length: float) -> float:
+        """Axial spring stiffness of a dropper of the given length [N/m]."""
+        if self.stiffness is not None:
+            return float(self.stiffness)
+        return float(self.EA) / length
+
+
+@dataclass(frozen=True)
+class Supports:
+    steady_arm_stiffness: float = 0.0
+    steady_arm_mass: float = 0.0
+    messenger_support_stiffness: float = 0.0
+    messenger_support_mass: float = 0.0
+
+
+@dataclass(frozen=True)
+class CatenaryDescription:
+    """Validated catenary description (see the module docstring for the format)."""
+
+    n_spans: int
+    span: float
+    wires: tuple[Wire, ...]
+    encumbrance: float = 1.2
+    droppers: Droppers = field(default_factory=Droppers)
+    target_sag: tuple[float, ...] = ()
+    supports: Supports = field(default_factory=Supports)
+    rayleigh_alpha: float = 0.0
+    rayleigh_beta: float = 0.0
+    name: str = ""
+    source: str = ""
+
+    @property
+    def length(self) -> float:
+        return self.n_spans * self.span
+
+    @property
+    def contact(self) -> Wire:
+        return next(w for w in self.wires if w.role == "contact")
+
+    @property
+    def messenger(self) -> Wire | None:
+        return next((w for w in self.wires if w.role == "messenger"), None)
+
+    def replace(self, **changes) -> "CatenaryDescription":
+        """A copy with top-level fields changed (re-validated)."""
+        import dataclasses
+
+        d = dataclasses.replace(self, **changes)
+        _check_semantics(d, Problems(d.source or "catenary description"))
+        return d
+
+
+# ----------------------------------------------------------------------------- parsing
+
+_TOP = {"name", "layout", "wires", "droppers", "presag", "supports", "damping"}
+_LAYOUT = {"n_spans": "int>=1", "span": ">0", "encumbrance": ">0"}
+_WIRE = {
+    "name": "str",
+    "role": "role",
+    "tension": ">0",
+    "mass_per_length": ">0",
+    "EI": ">=0",
+    "rho_I": ">=0",
+    "end": "end",
+}
+_DROPPERS = {
+    "positions": "list",
+    "EA": ">0",
+    "stiffness": ">0",
+    "mass_per_length": ">=0",
+    "clamp_mass_contact": ">=0",
+    "clamp_mass_messenger": ">=0",
+    "tension_only": "bool",
+}
+_PRESAG = {"target_sag": "list", "midspan": "float"}
+_SUPPORTS = {
+    "steady_arm_stiffness": ">=0",
+    "steady_arm_mass": ">=0",
+    "messenger_support_stiffness": ">=0",
+    "messenger_support_mass": ">=0",
+}
+_DAMPING = {"alpha": ">=0", "beta": ">=0"}
+
+
+def _is_number(v: Any) -> bool:
+    return isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
+
+
+def _check_value(p: Problems, path: str, v: Any, rule: str) -> Any:
+    """Check one value against a rule; returns the (converted) value or None."""
+    if rule == "str":
+        if not isinstance(v, str):
+            p.add(path, f"must be a string, got {type(v).__name__}")
+            return None
+        return v
+    if rule == "bool":
+        if not isinstance(v, bool):
+            p.add(path, f"must be true or false, got {v!r}")
+            return None
+        return v
+    if rule == "role":
+        if v not in ROLES:
+            p.add(path, f"must be one of {list(ROLES)}, got {v!r}")
+            return None
+        return v
+    if rule == "end":
+        ends = v if isinstance(v, list) else [v, v]
+        if len(ends) != 2 or any(e not in END_TYPES for e in ends):
+            p.add(path, f"must be one of {list(END_TYPES)} or a list of two of them, got {v!r}")
+            return None
+        return tuple(ends)
+    if rule == "list":
+        if not isinstance(v, list) or not all(_is_number(x) for x in v):
+            p.add(path, f"must be a list of numbers, got {v!r}")
+            return None
+        return tuple(float(x) for x in v)
+    if rule == "int>=1":
+        if not isinstance(v, int) or isinstance(v, bool) or v < 1:
+            p.add(path, f"must be an integer >= 1, got {v!r}")
+            return None
+        return v
+    # numeric rules
+    if not _is_number(v):
+        p.add(path, f"must be a finite number, got {v!r}")
+        return None
+    v = float(v)
+    if rule == ">0" and not v > 0:
+        p.add(path, f"must be > 0, got {v:g}")
+        return None
+    if rule == ">=0" and not v >= 0:
+        p.add(path, f"must be >= 0, got {v:g}")
+        return None
+    return v
+
+
+def _check_table(p: Problems, path: str, table: Any, schema: dict[str, str]) -> dict:
+    out: dict[str, Any] = {}
+    if not isinstance(table, dict):
+        p.add(path, f"must be a table, got {type(table).__name__}")
+        return out
+    for key, value in table.items():
+        full = f"{path}.{key}" if path else key
+        if key not in schema:
+            p.add(full, f"unknown key (allowed: {', '.join(sorted(schema))})")
+            continue
+        checked = _check_value(p, full, value, schema[key])
+        if checked is not None:
+            out[key] = checked
+    return out
+
+
+def parse_description(data: dict, source: str = "catenary description") -> CatenaryDescription:
+    """Validate a parsed TOML dict and build a :class:`CatenaryDescription`.
+
+    Raises
+    ------
+    ValidationError
+        With every problem found, each naming its field and the allowed range.
+    """
+    p = Problems(source)
+    if not isinstance(data, dict):
+        raise ValidationError(["top level must be a table"], source)
+    for key in data:
+        if key not in _TOP:
+            p.add(key, f"unknown key (allowed: {', '.join(sorted(_TOP))})")
+    name = data.get("name", "")
+    if not isinstance(name, str):
+        p.add("name", "must be a string")
+        name = ""
+
+    if "layout" not in data:
+        p.add("layout", "missing table (needs n_spans, span)")
+    layout = _check_table(p, "layout", data.get("layout", {}), _LAYOUT)
+    for req in ("n_spans", "span"):
+        if "layout" in data and req not in data.get("layout", {}):
+            p.add(f"layout.{req}", "missing (required)")
+
+    wires_raw = data.get("wires")
+    wires: list[Wire] = []
+    if not isinstance(wires_raw, list) or not wires_raw:
+        p.add("wires", "must be a non-empty array of tables [[wires]] (1 contact wire, optional messenger)")
+        wires_raw = []
+    for i, w in enumerate(wires_raw):
+        path = f"wires[{i}]"
+        t = _check_table(p, path, w, _WIRE)
+        for req in ("role", "tension", "mass_per_length", "EI"):
+            if isinstance(w, dict) and req not in w:
+                p.add(f"{path}.{req}", "missing (required)")
+        if all(k in t for k in ("role", "tension", "mass_per_length", "EI")):
+            ends = t.get("end", ("pinned", "pinned"))
+            wires.append(
+                Wire(
+                    name=t.get("name", t["role"]),
+                    role=t["role"],
+                    tension=t["tension"],
+                    mass_per_length=t["mass_per_length"],
+                    EI=t["EI"],
+                    rho_I=t.get("rho_I", 0.0),
+                    end_left=ends[0],
+                    end_right=ends[1],
+                )
+            )
+    roles = [w.role for w in wires]
+    if wires and roles.count("contact") != 1:
+        p.add("wires", f"exactly one wire must have role 'contact', got roles {roles}")
+    if roles.count("messenger") > 1:
+        p.add("wires", f"at most one wire may have role 'messenger', got roles {roles}")
+
+    dr = _check_table(p, "droppers", data.get("droppers", {}), _DROPPERS)
+    if "EA" in dr and "stiffness" in dr:
+        p.add("droppers", "give either EA or stiffness, not both")
+    droppers = Droppers(
+        positions=dr.get("positions", ()),
+        EA=dr.get("EA", None if "stiffness" in dr else 200e3),
+        stiffness=dr.get("stiffness"),
+        mass_per_length=dr.get("mass_per_length", 0.0),
+        clamp_mass_contact=dr.get("clamp_mass_contact", 0.0),
+        clamp_mass_messenger=dr.get("clamp_mass_messenger", 0.0),
+        tension_only=dr.get("tension_only", True),
+    )
+
+    ps = _check_table(p, "presag", data.get("presag", {}), _PRESAG)
+    if "target_sag" in ps and "midspan" in ps:
+        p.add("presag", "give either target_sag or midspan, not both")
+    span = layout.get("span")
+    if "midspan" in ps and span:
+        target = tuple(4.0 * ps["midspan"] * (x / span) * (1.0 - x / span) for x in droppers.positions)
+    else:
+        target = ps.get("target_sag", tuple(0.0 for _ in droppers.positions))
+
+    su = _check_table(p, "supports", data.get("supports", {}), _SUPPORTS)
+    dp = _check_table(p, "damping", data.get("damping", {}), _DAMPING)
+
+    p.raise_if_any()
+    desc = CatenaryDescription(
+        n_spans=layout["n_spans"],
+        span=layout["span"],
+        encumbrance=layout.get("encumbrance", 1.2),
+        wires=tuple(sorted(wires, key=lambda w: ROLES.index(w.role))),
+        droppers=droppers,
+        target_sag=tuple(target),
+        supports=Supports(**su),
+        rayleigh_alpha=dp.get("alpha", 0.0),
+        rayleigh_beta=dp.get("beta", 0.0),
+        name=name,
+        source=source,
+    )
+    _check_semantics(desc, p)
+    return desc
+
+
+def _check_semantics(d: CatenaryDescription, p: Problems) -> None:
+    """Cross-field checks (droppers inside spans, presag feasible, ...)."""
+    pos = d.droppers.positions
+    for i, x in enumerate(pos):
+        if not (0.0 < x < d.span):
+            p.add(f"droppers.positions[{i}]", f"must lie strictly inside the span (0, {d.span:g}) m, got {x:g}")
+        if i and not x > pos[i - 1]:
+            p.add(f"droppers.positions[{i}]", f"must be strictly increasing, got {x:g} after {pos[i - 1]:g}")
+    if d.messenger is not None and not pos:
+        p.add("droppers.positions", "a messenger wire needs at least one dropper per span")
+    if d.messenger is None and pos:
+        p.add("droppers.positions", "droppers need a wire with role 'messenger'")
+    if len(d.target_sag) != len(pos):
+        p.add("presag.target_sag", f"needs one value per dropper position ({len(pos)}), got {len(d.target_sag)}")
+    for i, s in enumerate(d.target_sag):
+        if d.messenger is not None and not (-d.encumbrance < s < d.encumbrance):
+            p.add(
+                f"presag.target_sag[{i}]",
+                f"must lie in (-{d.encumbrance:g}, {d.encumbrance:g}) m (within the encumbrance), got {s:g}",
+            )
+    p.raise_if_any()
+
+
+def load_description(path: str | Path | None = None) -> CatenaryDescription:
+    """Load and validate a catenary description TOML file.
+
+    ``None`` or an empty string gives the built-in EN 50318 reference model.
+    """
+    if path is None or str(path).strip() == "":
+        return reference_description()
+    path = Path(path)
+    if not path.is_file():
+        raise ValidationError([f"config: file not found: {str(path)!r}"], str(path))
+    try:
+        data = tomllib.loads(path.read_text(encoding="utf-8"))
+    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
+        raise ValidationError([f"not valid TOML: {exc}"], str(path)) from None
+    return parse_description(data, source=str(path))
+
+
+def reference_data() -> dict:
+    """The parsed TOML of the built-in reference model (a fresh dict each call)."""
+    text = resources.files("pantocat.data").joinpath("reference_catenary.toml").read_text(encoding="utf-8")
+    return tomllib.loads(text)
+
+
+def reference_description(**layout) -> CatenaryDescription:
+    """The built-in EN 50318 reference catenary; ``layout`` overrides e.g. ``n_spans=12``."""
+    data = reference_data()
+    data["layout"].update(layout)
+    return parse_description(data, source="built-in reference catenary")
+
+
+def single_wire_description(
+    length: float,
+    tension: float,
+    mass_per_length: float,
+    EI: float,
+    end: str = "pinned",
+    rayleigh_alpha: float = 0.0,
+    rayleigh_beta: float = 0.0,
+) -> CatenaryDescription:
+    """A single tensioned beam of the given length (thesis chapter 3 experiments)."""
+    data = {
+        "name": "single tensioned beam",
+        "layout": {"n_spans": 1, "span": float(length)},
+        "wires": [
+            {
+                "name": "contact",
+                "role": "contact",
+                "tension": float(tension),
+                "mass_per_length": float(mass_per_length),
+                "EI": float(EI),
+                "end": end,
+            }
+        ],
+        "damping": {"alpha": float(rayleigh_alpha), "beta": float(rayleigh_beta)},
+    }
+    return parse_description(data, source="single wire")

@@ -1,0 +1,169 @@
+"""Droppers: tension-only springs between messenger and contact wire.
+
+A dropper d joins the messenger DOF m and the contact-wire DOF c at the same x.
+About the static state its tension is
+
+    T_d = T0_d + k_d s_d,     s_d = u_m - u_c          (elongation from the static state)
+
+when taut, and 0 when slack (T0_d + k_d s_d < 0): droppers carry no compression.
+The linear stiffness matrix K contains every dropper as a spring k_d; the slack
+state enters the equation of motion as the corrective internal force
+
+    g(u) = sum_d E_d z_d,   z_d = max(0, -(T0_d + k_d s_d)),   E_d = e_m - e_c,
+
+which cancels the spring force of a slack dropper (so its total force is
+T0 + k s + z = max(T0 + k s, 0) >= 0).
+
+Method (exact within each step, no tolerance): with the HHT/Newmark iteration
+matrix S constant, the step's acceleration is affine in z,
+``a = a_lin - (1+alpha) S^{-1} E z``, so the dropper elongations at t_{n+1} are
+``s = s_lin - c G z`` with ``G = E^T S^{-1} E`` (n_droppers x n_droppers, computed
+once per dt) and ``c = (1+alpha) beta dt^2``.  The piecewise-linear
+complementarity problem ``z = max(0, -(T0 + k s))`` is solved by active-set
+(semi-smooth Newton) iteration in dropper space: guess the slack set A, solve
+``(I - c K_A G_AA) z_A = -(T0_A + k_A s_lin,A)``, update A from the signs, repeat
+until A repeats (finite; typically 1-2 iterations).  Then one update
+``a -= (1+alpha) P_A z_A`` with the stored columns ``P = S^{-1} E``.
+The force is thus converged to round-off in every step, and no extra
+factorization or solve is needed.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from scipy.linalg import blas
+
+from ..errors import SolverError
+
+_daxpy = blas.daxpy
+
+
+class TensionOnlyLinks:
+    """Nonlinear internal-force hook for :class:`pantocat.integrators.Integrator`.
+
+    Parameters
+    ----------
+    i_top, i_bottom : reduced DOF indices of the messenger and contact-wire ends
+        (always free DOFs: droppers lie strictly inside the spans)
+    k : spring stiffness of each link [N/m]
+    T0 : static tension of each link [N] (> 0 for a taut static state)
+    """
+
+    max_iterations = 100
+
+    def __init__(self, i_top, i_bottom, k, T0):
+        self.i_top = np.asarray(i_top, dtype=np.intp)
+        self.i_bot = np.asarray(i_bottom, dtype=np.intp)
+        self.k = np.asarray(k, dtype=float)
+        self.T0 = np.asarray(T0, dtype=float)
+        self.nd = len(self.k)
+        if np.any(self.i_top < 0) or np.any(self.i_bot < 0):
+            raise ValueError("dropper ends must be free DOFs (droppers lie strictly inside spans)")
+        self._active: tuple[int, ...] = ()  # indices of slack links (z > 0)
+        self.z = np.zeros(self.nd)  # slack correction at the current time
+        self.iterations = 0  # active-set iterations of the last step
+        self.total_iterations = 0
+        self._P = None
+        self._G = None
+        self._c = 0.0
+
+    # -- helpers ------------------------------------------------------------------------------
+    def _gather(self, x: np.ndarray) -> np.ndarray:
+        """s = E^T x (elongation)."""
+        return x[self.i_top] - x[self.i_bot]
+
+    def elongation(self, q: np.ndarray) -> np.ndarray:
+        return self._gather(q)
+
+    def tension(self, q: np.ndarray) -> np.ndarray:
+        """Actual dropper tension max(T0 + k s, 0) at displacement q [N]."""
+        return np.maximum(self.T0 + self.k * self._gather(q), 0.0)
+
+    def force(self, q: np.ndarray) -> np.ndarray:
+        """Corrective internal force g(q) as a dense vector."""
+        z = np.maximum(0.0, -(self.T0 + self.k * self._gather(q)))
+        g = np.zeros(len(q))
+        np.add.at(g, self.i_top, z)
+        np.add.at(g, self.i_bot, -z)
+        return g
+
+    # -- integrator protocol ---------------------------------------------------------------------
+    def bind(self, integ) -> None:
+        """Precompute P = S^{-1} E and G = E^T P for the integrator's current S."""
+        n = integ.n
+        E = np.zeros((n, self.nd), order="F")
+        cols = np.arange(self.nd)
+        E[self.i_top, cols] += 1.0
+        E[self.i_bot, cols] -= 1.0
+        P = integ.solve(E) if self.nd else E
+        self._P = np.asfortranarray(P)
+        self._G = P[self.i_top, :] - P[self.i_bot, :]
+        self._c = (1.0 + integ.scheme.alpha) * integ.scheme.beta * integ.dt**2
+        self._alpha = integ.scheme.alpha
+        self._beta_dt2 = integ.scheme.beta * integ.dt**2
+
+    def add_previous(self, rhs: np.ndarray, alpha: float) -> None:
+        """rhs += alpha g_n (the HHT weight of the previous internal force)."""
+        if alpha:
+            z, it, ib = self.z, self.i_top, self.i_bot
+            for j in self._active:
+                rhs[it[j]] += alpha * z[j]
+                rhs[ib[j]] -= alpha * z[j]
+
+    def correct(self, q_star: np.ndarray, a_lin: np.ndarray) -> np.ndarray:
+        """Return the step's acceleration with the slack correction g(q_{n+1}) converged."""
+        it, ib = self.i_top, self.i_bot
+        s_lin = q_star[it] - q_star[ib]
+        s_lin += self._beta_dt2 * (a_lin[it] - a_lin[ib])
+        w_lin = self.T0 + self.k * s_lin
+        if w_lin.min() >= 0.0:
+            if len(self._active):
+                self.z = np.zeros(self.nd)
+                self._active = ()
+            self.iterations = 0
+            return a_lin
+        active = w_lin < 0.0
+        G, c, k = self._G, self._c, self.k
+        z = np.zeros(self.nd)
+        seen = set()
+        for iteration in range(1, self.max_iterations + 1):
+            A = np.flatnonzero(active)
+            z[:] = 0.0
+            if len(A) == 1:
+                j = A[0]
+                z[j] = -w_lin[j] / (1.0 - c * k[j] * G[j, j])
+                w = w_lin - (c * z[j]) * (k * G[:, j])
+            else:
+                kA = k[A]
+                Mat = np.eye(len(A)) - c * kA[:, None] * G[np.ix_(A, A)]
+                z[A] = np.linalg.solve(Mat, -w_lin[A])
+                w = w_lin - c * k * (G[:, A] @ z[A])
+            # complementarity: slack links have z > 0 (and w = -z < 0); taut links have w >= 0
+            new_active = np.where(active, z > 0.0, w < 0.0)
+            if np.array_equal(new_active, active):
+                break
+            key = new_active.tobytes()
+            if key in seen:  # cycling: accept the union (never observed; guarded)
+                new_active = new_active | active
+            seen.add(key)
+            active = new_active
+            if not active.any():
+                z[:] = 0.0
+                break
+        else:
+            raise SolverError("dropper active-set iteration did not converge")
+        self.iterations = iteration
+        self.total_iterations += iteration
+        self.z = z
+        self._active = tuple(np.flatnonzero(z > 0.0).tolist())
+        f = -(1.0 + self._alpha)
+        for j in self._active:  # a -= (1+alpha) P_j z_j, columns contiguous
+            _daxpy(self._P[:, j], a_lin, a=f * z[j])
+        return a_lin
+
+    def get_state(self) -> dict:
+        return {"z": self.z.copy()}
+
+    def set_state(self, st: dict) -> None:
+        self.z = np.array(st["z"], dtype=float)
+        self._active = tuple(np.flatnonzero(self.z > 0.0).tolist())

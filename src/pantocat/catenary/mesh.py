@@ -1,0 +1,77 @@
+"""One x grid for all wires and the DOF numbering that keeps the matrices banded.
+
+Every wire shares the node positions x_j, which contain every support, dropper
+and clamp point; between consecutive key points the interval is divided into
+equal elements no longer than the target length.  DOFs are numbered node by
+node, wire by wire, (z, theta) per wire node:
+
+    dof(j, w, k) = (j * n_wires + w) * 2 + k,   k = 0 (z) or 1 (theta)
+
+so a beam element couples DOFs at most ``2 n_wires + 1`` apart and a dropper
+(between wires at the same node) at most 2 apart: the half-bandwidth is
+``2 n_wires + 1`` whatever the line length.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..fem.beam import hermite
+
+
+@dataclass
+class Mesh:
+    x: np.ndarray  # node positions [m], increasing
+    n_wires: int
+
+    @property
+    def n_nodes(self) -> int:
+        return len(self.x)
+
+    @property
+    def n_dof(self) -> int:
+        return self.n_nodes * self.n_wires * 2
+
+    def dof(self, node, wire: int, k: int = 0):
+        return (np.asarray(node) * self.n_wires + wire) * 2 + k
+
+    def node_at(self, x: float, tol: float = 1e-6) -> int:
+        j = int(np.argmin(np.abs(self.x - x)))
+        if abs(self.x[j] - x) > tol:
+            raise ValueError(f"no node at x = {x:g} m")
+        return j
+
+    def locate(self, x):
+        """Element index j (nodes j, j+1) and local coordinate xi in [0, 1] of positions x."""
+        x = np.asarray(x, dtype=float)
+        j = np.clip(np.searchsorted(self.x, x, side="right") - 1, 0, self.n_nodes - 2)
+        le = self.x[j + 1] - self.x[j]
+        xi = (x - self.x[j]) / le
+        return j, xi, le
+
+    def shape(self, x):
+        """Element index, Hermite shape functions N (…, 4) and element length at x."""
+        j, xi, le = self.locate(x)
+        return j, hermite(xi, le), le
+
+
+def build_grid(key_points, length: float, element_length: float) -> np.ndarray:
+    """Node positions containing every key point, elements <= element_length."""
+    pts = np.unique(np.concatenate([[0.0, length], np.asarray(key_points, dtype=float)]))
+    pts = pts[(pts >= -1e-9) & (pts <= length + 1e-9)]
+    # merge points closer than a micrometre (round-off of i*span + offset)
+    keep = np.concatenate([[True], np.diff(pts) > 1e-6])
+    pts = pts[keep]
+    out = [pts[:1]]
+    for a, b in zip(pts[:-1], pts[1:]):
+        n = max(1, math.ceil((b - a) / element_length - 1e-9))
+        out.append(a + (b - a) * np.arange(1, n + 1) / n)
+    x = np.concatenate(out)
+    x[-1] = length
+    return x
+
+
+__all__ = ["Mesh", "build_grid"]

@@ -1,0 +1,529 @@
+"""The finite-element catenary: assembly, static state and time stepping.
+
+Wires are tensioned Euler-Bernoulli beams (eqs. (3.25), (3.39), (3.40)) on one
+shared x grid (:mod:`pantocat.catenary.mesh`); droppers are tension-only springs
+between the wires with their static pre-tension (:mod:`.dropper`); the clamp and
+dropper masses are lumped at their nodes; steady arms and messenger supports
+are springs (+ mass) to ground (:mod:`.support`).  The static state comes from
+form-finding (:mod:`.static`); the dynamics are solved about it with
+Newmark / HHT-alpha (:mod:`pantocat.integrators`) and Rayleigh damping (3.41).
+
+Units SI; z up positive, 0 = contact-wire height at the supports.
+"""
+
+from __future__ import annotations
+
+import bisect
+import math
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.sparse as sp
+from scipy.sparse.linalg import splu
+
+from ..errors import Problems, ValidationError
+from ..fem import beam
+from ..integrators import Integrator, Scheme
+from . import support
+from .description import CatenaryDescription
+from .dropper import TensionOnlyLinks
+from .mesh import Mesh, build_grid
+from .static import StaticState, check_droppers, form_find
+
+GRAVITY = 9.81  # m/s^2
+CW, MW = 0, 1  # wire indices
+
+
+@dataclass(frozen=True)
+class Point:
+    """A position on the contact wire, prepared for fast evaluation.
+
+    ``idx``: reduced DOF indices of the free ones of (z1, theta1, z2, theta2) of the
+    element under x; ``N``: their Hermite shape functions; ``z_static``: static height.
+    Plain tuples: the per-step path works on 4 scalars, not on arrays.
+    """
+
+    x: float
+    idx: tuple
+    N: tuple
+    z_static: float
+
+
+class CatenaryModel:
+    """Assembled FE catenary in its static state.
+
+    Parameters
+    ----------
+    desc : validated :class:`CatenaryDescription`
+    element_length : target element length [m], in (0, span]; elements are
+        equal subdivisions of the intervals between key points, none longer
+    gravity : m/s^2 (0 gives a weightless, straight static state)
+    """
+
+    def __init__(self, desc: CatenaryDescription, element_length: float = 0.25, gravity: float = GRAVITY):
+        p = Problems("catenary model")
+        if not (isinstance(element_length, (int, float)) and math.isfinite(element_length)):
+            p.add("element_length", f"must be a finite number in (0, {desc.span:g}] m, got {element_length!r}")
+        elif not 0 < element_length <= desc.span:
+            p.add("element_length", f"must lie in (0, {desc.span:g}] m (the span), got {element_length:g}")
+        if not (isinstance(gravity, (int, float)) and math.isfinite(gravity) and gravity >= 0):
+            p.add("gravity", f"must be a finite number >= 0 m/s^2, got {gravity!r}")
+        p.raise_if_any()
+        self.desc = desc
+        self.element_length = float(element_length)
+        self.gravity = float(gravity)
+        nw = len(desc.wires)
+        L = desc.length
+        self.support_x = desc.span * np.arange(desc.n_spans + 1)
+        pos = np.asarray(desc.droppers.positions, dtype=float)
+        self.dropper_span = np.repeat(np.arange(desc.n_spans), len(pos))
+        self.dropper_x = (self.dropper_span * desc.span + np.tile(pos, desc.n_spans)) if len(pos) else np.zeros(0)
+        sag = np.tile(np.asarray(desc.target_sag, dtype=float), desc.n_spans) if len(pos) else np.zeros(0)
+        self.mesh = mesh = Mesh(build_grid(np.concatenate([self.support_x, self.dropper_x]), L, element_length), nw)
+        self.support_nodes = np.array([mesh.node_at(x) for x in self.support_x])
+        self.dropper_nodes = np.array([mesh.node_at(x) for x in self.dropper_x], dtype=int)
+        n = mesh.n_dof
+
+        # ---- beam matrices per wire (local numbering: 2 dofs per node) -------------------------
+        K_wire, M_wire, f_wire, wire_dofs = [], [], [], []
+        for w, wire in enumerate(desc.wires):
+            Kw, Mw, fw = self._assemble_wire(wire)
+            K_wire.append(Kw)
+            M_wire.append(Mw)
+            fw = fw.copy()
+            wire_dofs.append(mesh.dof(np.repeat(np.arange(mesh.n_nodes), 2), w, np.tile([0, 1], mesh.n_nodes)))
+            f_wire.append(fw)
+
+        # ---- lumped masses that do not depend on the static state ------------------------------
+        lumps = [np.zeros(mesh.n_nodes) for _ in range(nw)]
+        dr = desc.droppers
+        if len(self.dropper_nodes):
+            np.add.at(lumps[CW], self.dropper_nodes, dr.clamp_mass_contact)
+            np.add.at(lumps[MW], self.dropper_nodes, dr.clamp_mass_messenger)
+        sup = support.supports_of(desc, nw)
+        for w in range(nw):
+            np.add.at(lumps[w], self.support_nodes, sup[w].mass)
+            f_wire[w][0::2] -= lumps[w] * self.gravity
+
+        # ---- end conditions -------------------------------------------------------------------
+        self.end_dashpots = []  # (global dof, c)
+        fixed_local = []
+        fixed_global = []
+        for w, wire in enumerate(desc.wires):
+            rows, vals = [], []
+            z_end = 0.0 if w == CW else desc.encumbrance
+            for node, kind in ((0, wire.end_left), (mesh.n_nodes - 1, wire.end_right)):
+                if kind in ("pinned", "clamped"):
+                    rows.append(2 * node)
+                    vals.append(z_end)
+                if kind == "clamped":
+                    rows.append(2 * node + 1)
+                    vals.append(0.0)
+                if kind == "absorbing":
+                    self.end_dashpots.append((int(mesh.dof(node, w, 0)), wire.impedance))
+            rows = np.array(rows, dtype=int)
+            fixed_local.append((rows, np.array(vals, dtype=float)))
+            fixed_global.append(wire_dofs[w][rows])
+        fixed_global = np.concatenate(fixed_global) if fixed_global else np.zeros(0, int)
+
+        # ---- static state (form-finding) ------------------------------------------------------
+        sup_nodes_cw = self.support_nodes if sup[CW].stiffness > 0 else np.zeros(0, int)
+        sup_nodes_mw = (
+            self.support_nodes if nw > 1 and sup[MW].stiffness > 0 else np.zeros(0, int)
+        )
+        self.static: StaticState = form_find(
+            K_wire,
+            f_wire,
+            wire_dofs,
+            fixed_local,
+            self.dropper_nodes,
+            -sag,
+            sup_nodes_cw,
+            sup_nodes_mw,
+            desc.encumbrance,
+            dr.mass_per_length,
+            self.gravity,
+            n,
+        )
+        if nw > 1:
+            check_droppers(self.static, self.dropper_span, np.asarray(desc.droppers.positions))
+        self.dropper_target_z = -sag
+
+        # ---- global matrices -------------------------------------------------------------------
+        Kb = sp.csr_matrix((n, n))
+        Mb = sp.csr_matrix((n, n))
+        for w in range(nw):
+            P = sp.csr_matrix((np.ones(2 * mesh.n_nodes), (wire_dofs[w], np.arange(2 * mesh.n_nodes))), shape=(n, 2 * mesh.n_nodes))
+            Kb = Kb + P @ K_wire[w] @ P.T
+            Mb = Mb + P @ M_wire[w] @ P.T
+        self.K_beam = Kb.tocsr()
+        # gravity load vector in global numbering (for the static residual check)
+        fg = np.zeros(n)
+        for w in range(nw):
+            fg[wire_dofs[w]] += f_wire[w]
+        m_lump = np.zeros(n)
+        for w in range(nw):
+            m_lump[mesh.dof(np.arange(mesh.n_nodes), w, 0)] += lumps[w]
+        if len(self.dropper_nodes):
+            half = 0.5 * dr.mass_per_length * self.static.dropper_length
+            np.add.at(m_lump, mesh.dof(self.dropper_nodes, CW, 0), half)
+            np.add.at(m_lump, mesh.dof(self.dropper_nodes, MW, 0), half)
+            np.add.at(fg, mesh.dof(self.dropper_nodes, CW, 0), -half * self.gravity)
+            np.add.at(fg, mesh.dof(self.dropper_nodes, MW, 0), -half * self.gravity)
+        self.f_gravity = fg
+        self.m_lump = m_lump
+
+        # springs: droppers (k_d = EA / L_d) and supports to ground
+        rows, cols, vals = [], [], []
+        if len(self.dropper_nodes):
+            kd = np.array([dr.spring_stiffness(Ld) for Ld in self.static.dropper_length])
+            top = mesh.dof(self.dropper_nodes, MW, 0)
+            bot = mesh.dof(self.dropper_nodes, CW, 0)
+            rows += [top, bot, top, bot]
+            cols += [top, bot, bot, top]
+            vals += [kd, kd, -kd, -kd]
+        else:
+            kd = np.zeros(0)
+        self.dropper_stiffness = kd
+        self.support_springs = []  # (global dof, k, static force)
+        for w in range(nw):
+            if sup[w].stiffness > 0:
+                dofs = mesh.dof(self.support_nodes, w, 0)
+                forces = self.static.steady_arm_force if w == CW else self.static.messenger_support_force
+                for d, Fs in zip(dofs, forces):
+                    if d in fixed_global:
+                        continue
+                    self.support_springs.append((int(d), sup[w].stiffness, float(Fs)))
+        for d, k, _ in self.support_springs:
+            rows.append(np.array([d]))
+            cols.append(np.array([d]))
+            vals.append(np.array([k]))
+        if rows:
+            Ks = sp.csr_matrix((np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))), shape=(n, n))
+        else:
+            Ks = sp.csr_matrix((n, n))
+        K = (Kb + Ks).tocsr()
+        M = (Mb + sp.diags(m_lump)).tocsr()
+        C = desc.rayleigh_alpha * M + desc.rayleigh_beta * K
+        if self.end_dashpots:
+            d_idx = np.array([d for d, _ in self.end_dashpots])
+            d_val = np.array([c for _, c in self.end_dashpots])
+            C = C + sp.csr_matrix((d_val, (d_idx, d_idx)), shape=(n, n))
+        self.K_full, self.M_full, self.C_full = K, M, sp.csr_matrix(C)
+
+        # ---- reduction to the free DOFs ---------------------------------------------------------
+        free = np.ones(n, dtype=bool)
+        free[fixed_global] = False
+        self.free = free
+        self.red = np.full(n, -1, dtype=np.intp)
+        self.red[free] = np.arange(free.sum())
+        self.n_free = int(free.sum())
+        sel = sp.csr_matrix((np.ones(self.n_free), (np.arange(self.n_free), np.flatnonzero(free))), shape=(self.n_free, n))
+        self.K = (sel @ K @ sel.T).tocsr()
+        self.M = (sel @ M @ sel.T).tocsr()
+        self.C = (sel @ self.C_full @ sel.T).tocsr()
+        self._static_lu = None
+
+        # contact-wire evaluation tables
+        self._xlist = mesh.x.tolist()
+        cw_z = self.red[mesh.dof(np.arange(mesh.n_nodes), CW, 0)]
+        cw_t = self.red[mesh.dof(np.arange(mesh.n_nodes), CW, 1)]
+        self._cw_idx = np.stack([cw_z[:-1], cw_t[:-1], cw_z[1:], cw_t[1:]], axis=1)  # per element
+        zs = self.static.z
+        self._cw_static = np.stack(
+            [
+                zs[mesh.dof(np.arange(mesh.n_nodes - 1), CW, 0)],
+                zs[mesh.dof(np.arange(mesh.n_nodes - 1), CW, 1)],
+                zs[mesh.dof(np.arange(1, mesh.n_nodes), CW, 0)],
+                zs[mesh.dof(np.arange(1, mesh.n_nodes), CW, 1)],
+            ],
+            axis=1,
+        )
+        self.support_cw_red = self.red[mesh.dof(self.support_nodes, CW, 0)]
+        self._cw_idx_list = self._cw_idx.tolist()
+        self._cw_static_list = self._cw_static.tolist()
+
+    # ------------------------------------------------------------------------------ assembly
+    def _assemble_wire(self, wire):
+        """Beam stiffness, consistent mass and gravity load of one wire (local numbering)."""
+        x = self.mesh.x
+        le = np.diff(x)
+        ne = len(le)
+        nl = 2 * len(x)
+        key = np.round(le, 12)
+        uniq, inv = np.unique(key, return_inverse=True)
+        ke = np.array([beam.stiffness_matrix(wire.EI, wire.tension, l) for l in uniq])[inv]
+        me = np.array([beam.mass_matrix(wire.mass_per_length, l, wire.rho_I) for l in uniq])[inv]
+        fe = np.array([beam.distributed_load(-wire.mass_per_length * self.gravity, l) for l in uniq])[inv]
+        dofs = 2 * np.arange(ne)[:, None] + np.arange(4)[None, :]
+        r = np.repeat(dofs, 4, axis=1).ravel()
+        c = np.tile(dofs, (1, 4)).ravel()
+        K = sp.csr_matrix((ke.ravel(), (r, c)), shape=(nl, nl))
+        M = sp.csr_matrix((me.ravel(), (r, c)), shape=(nl, nl))
+        f = np.zeros(nl)
+        np.add.at(f, dofs.ravel(), fe.ravel())
+        return K, M, f
+
+    # ------------------------------------------------------------------------------ geometry
+    @property
+    def x_min(self) -> float:
+        return 0.0
+
+    @property
+    def x_max(self) -> float:
+        return self.desc.length
+
+    @property
+    def n_dof(self) -> int:
+        """Number of free (unknown) DOFs."""
+        return self.n_free
+
+    @property
+    def half_bandwidth(self) -> int:
+        coo = self.K.tocoo()
+        return int(np.max(np.abs(coo.row - coo.col)))
+
+    def analysis_supports(self, x_start: float | None = None, x_end: float | None = None) -> np.ndarray:
+        """Indices of the supports of the analysed section.
+
+        Default section: the central spans, two spans away from both ends
+        (all interior supports for fewer than 5 spans).
+        """
+        ns = self.desc.n_spans
+        if x_start is None or x_end is None:
+            m = 2 if ns >= 5 else 1
+            x_start = m * self.desc.span if x_start is None else x_start
+            x_end = (ns - m) * self.desc.span if x_end is None else x_end
+        tol = 1e-9
+        return np.flatnonzero((self.support_x >= x_start - tol) & (self.support_x <= x_end + tol))
+
+    def point(self, x: float) -> Point:
+        """Prepare the contact-wire position x for evaluation/loading (fast scalar path)."""
+        xs = self._xlist
+        if not (xs[0] - 1e-9 <= x <= xs[-1] + 1e-9):
+            raise ValidationError([f"x: position {x:g} m is outside the catenary [0, {xs[-1]:g}] m"], "catenary")
+        j = min(max(bisect.bisect_right(xs, x) - 1, 0), len(xs) - 2)
+        le = xs[j + 1] - xs[j]
+        xi = (x - xs[j]) / le
+        xi2, xi3 = xi * xi, xi * xi * xi
+        N = (1 - 3 * xi2 + 2 * xi3, le * (xi - 2 * xi2 + xi3), 3 * xi2 - 2 * xi3, le * (xi3 - xi2))
+        zs = self._cw_static_list[j]
+        z_static = N[0] * zs[0] + N[1] * zs[1] + N[2] * zs[2] + N[3] * zs[3]
+        idx = self._cw_idx_list[j]
+        keep = [k for k in range(4) if idx[k] >= 0]
+        return Point(float(x), tuple(idx[k] for k in keep), tuple(N[k] for k in keep), z_static)
+
+    def static_height(self, x) -> np.ndarray:
+        """Static contact-wire height at x (array)."""
+        j, N, _ = self.mesh.shape(x)
+        return np.einsum("...k,...k->...", N, self._cw_static[j])
+
+    def static_messenger_height(self, x) -> np.ndarray:
+        if len(self.desc.wires) < 2:
+            raise ValueError("no messenger wire")
+        mesh, zs = self.mesh, self.static.z
+        j, N, _ = mesh.shape(x)
+        vals = np.stack([zs[mesh.dof(j, MW, 0)], zs[mesh.dof(j, MW, 1)], zs[mesh.dof(j + 1, MW, 0)], zs[mesh.dof(j + 1, MW, 1)]], axis=-1)
+        return np.einsum("...k,...k->...", N, vals)
+
+    def interpolate(self, q: np.ndarray, x) -> np.ndarray:
+        """Contact-wire value of a reduced DOF vector q (displacement or velocity) at x."""
+        j, N, _ = self.mesh.shape(x)
+        idx = self._cw_idx[j]
+        vals = np.where(idx >= 0, q[np.maximum(idx, 0)], 0.0)
+        return np.einsum("...k,...k->...", N, vals)
+
+    def load_vector(self, x_loads, f_loads) -> np.ndarray:
+        """Dense reduced load vector of upward point loads on the contact wire."""
+        f = np.zeros(self.n_free)
+        for x, F in zip(np.atleast_1d(x_loads), np.atleast_1d(f_loads)):
+            p = self.point(float(x))
+            for i, Nk in zip(p.idx, p.N):
+                f[i] += Nk * F
+        return f
+
+    # ------------------------------------------------------------------------------ statics
+    def dropper_links(self) -> TensionOnlyLinks | None:
+        """The tension-only dropper hook (None without droppers or with tension_only = false)."""
+        if not len(self.dropper_nodes) or not self.desc.droppers.tension_only:
+            return None
+        top = self.red[self.mesh.dof(self.dropper_nodes, MW, 0)]
+        bot = self.red[self.mesh.dof(self.dropper_nodes, CW, 0)]
+        return TensionOnlyLinks(top, bot, self.dropper_stiffness, self.static.dropper_tension)
+
+    def static_residual(self) -> tuple[float, np.ndarray]:
+        """Independent check of the static state in the full coupled system.
+
+        Droppers become springs of unstretched length L0 = L_d - T_d / k_d, supports
+        springs with the rest position that gives their static force; the full linear
+        system K_full z = f is solved from scratch (free DOFs, prescribed end values).
+        Returns (relative residual of the form-found state, re-solved full z).
+        """
+        n = self.mesh.n_dof
+        f = self.f_gravity.copy()
+        mesh = self.mesh
+        if len(self.dropper_nodes):
+            k = self.dropper_stiffness
+            L0 = self.static.dropper_length - self.static.dropper_tension / k
+            top = mesh.dof(self.dropper_nodes, MW, 0)
+            bot = mesh.dof(self.dropper_nodes, CW, 0)
+            np.add.at(f, top, k * L0)
+            np.add.at(f, bot, -k * L0)
+        for d, k, Fs in self.support_springs:
+            z_rest = self.static.z[d] + Fs / k
+            f[d] += k * z_rest
+        zs = self.static.z
+        r = self.K_full @ zs - f
+        res = np.linalg.norm(r[self.free]) / np.linalg.norm(f[self.free])
+        # re-solve from scratch with prescribed values at fixed dofs
+        fixed = ~self.free
+        rhs = f[self.free] - self.K_full[self.free][:, fixed] @ zs[fixed]
+        z = zs.copy()
+        z[self.free] = splu(self.K.tocsc()).solve(rhs)
+        return float(res), z
+
+    def static_response(self, x_loads, f_loads, max_iterations: int = 100) -> np.ndarray:
+        """Static displacement (reduced DOFs) under upward point loads on the contact wire.
+
+        Droppers that would go into compression are slackened (active-set
+        iteration on the static stiffness).  Returns the displacement from the
+        static state.
+        """
+        f = self.load_vector(x_loads, f_loads)
+        links = self.dropper_links()
+        if self._static_lu is None:
+            self._static_lu = splu(self.K.tocsc())
+        u = self._static_lu.solve(f)
+        if links is None:
+            return u
+        slack = np.zeros(links.nd, dtype=bool)
+        for _ in range(max_iterations):
+            # a dropper is slack iff its would-be tension T0 + k s is negative
+            new = links.T0 + links.k * links.elongation(u) < 0
+            if np.array_equal(new, slack):
+                return u
+            slack = new
+            K = self.K.tolil(copy=True)
+            ff = f.copy()
+            for d in np.flatnonzero(slack):
+                i, j, k = links.i_top[d], links.i_bot[d], links.k[d]
+                for a, sa in ((i, 1.0), (j, -1.0)):
+                    if a < 0:
+                        continue
+                    ff[a] += sa * links.T0[d]
+                    for b, sb in ((i, 1.0), (j, -1.0)):
+                        if b >= 0:
+                            K[a, b] -= sa * sb * k
+            u = splu(K.tocsc()).solve(ff)
+        raise ValidationError(["static response: dropper slack set did not settle"], "catenary")
+
+    def elasticity(self, x: float, force: float = 100.0) -> float:
+        """Static elasticity: contact-wire uplift per unit upward force at x [m/N]."""
+        u = self.static_response([x], [force])
+        return float(self.interpolate(u, x)) / force
+
+    # ------------------------------------------------------------------------------ dynamics
+    def dynamics(self, dt: float, scheme: str = "hht", alpha: float = -0.1) -> "CatenaryDynamics":
+        return CatenaryDynamics(self, dt, scheme, alpha)
+
+    def summary(self) -> dict:
+        s = self.static
+        d = {
+            "n_spans": self.desc.n_spans,
+            "span_m": self.desc.span,
+            "n_nodes": self.mesh.n_nodes,
+            "n_dof": self.n_free,
+            "half_bandwidth": self.half_bandwidth,
+            "element_length_max_m": float(np.diff(self.mesh.x).max()),
+        }
+        if len(self.dropper_nodes):
+            npos = len(self.desc.droppers.positions)
+            mid = self.desc.n_spans // 2
+            sl = slice(mid * npos, (mid + 1) * npos)
+            d["dropper_length_m_central_span"] = [round(float(v), 5) for v in s.dropper_length[sl]]
+            d["dropper_tension_N_central_span"] = [round(float(v), 3) for v in s.dropper_tension[sl]]
+        return d
+
+
+class CatenaryDynamics:
+    """Time stepping of a :class:`CatenaryModel` about its static state.
+
+    ``step(x_loads, f_loads)`` advances one step dt with upward point loads on the
+    contact wire at t_{n+1} (distributed by the Hermite functions of the element
+    under each load); heights and velocities are read anywhere with the same
+    functions.  Dropper slackening is converged in every step
+    (:class:`~pantocat.catenary.dropper.TensionOnlyLinks`).
+    """
+
+    def __init__(self, model: CatenaryModel, dt: float, scheme: str = "hht", alpha: float = -0.1):
+        self.model = model
+        self.scheme = Scheme.from_name(scheme, alpha)
+        self.links = model.dropper_links()
+        self.integ = Integrator(model.M, model.C, model.K, dt, self.scheme, nonlinear=self.links)
+
+    @property
+    def t(self) -> float:
+        return self.integ.t
+
+    @property
+    def dt(self) -> float:
+        return self.integ.dt
+
+    def set_dt(self, dt: float) -> None:
+        self.integ.set_dt(dt)
+
+    def step(self, x_loads=(), f_loads=()) -> None:
+        """Advance one step with upward point loads f_loads [N] at x_loads [m] (at t_{n+1})."""
+        xs = np.atleast_1d(np.asarray(x_loads, dtype=float))
+        fs = np.atleast_1d(np.asarray(f_loads, dtype=float))
+        if len(xs) != len(fs):
+            raise ValidationError([f"loads: {len(xs)} positions but {len(fs)} forces"], "catenary step")
+        idx, val = [], []
+        for x, F in zip(xs, fs):
+            p = self.model.point(float(x))
+            idx += p.idx
+            val += [Nk * F for Nk in p.N]
+        self.integ.step(idx, val)
+
+    def step_point(self, p: Point, force: float) -> None:
+        """Fast path: one step with one load at a prepared :class:`Point`."""
+        self.integ.step(p.idx, [Nk * force for Nk in p.N])
+
+    def height_at(self, p: Point) -> float:
+        """Contact-wire height (static + dynamic) at a prepared point."""
+        q = self.integ.q
+        return p.z_static + sum(Nk * q[i] for i, Nk in zip(p.idx, p.N))
+
+    def velocity_at(self, p: Point) -> float:
+        v = self.integ.v
+        return float(sum(Nk * v[i] for i, Nk in zip(p.idx, p.N)))
+
+    def wire_height(self, x):
+        """Contact-wire height at x: static geometry + dynamic displacement [m]."""
+        return self.model.static_height(x) + self.model.interpolate(self.integ.q, x)
+
+    def wire_displacement(self, x):
+        return self.model.interpolate(self.integ.q, x)
+
+    def wire_velocity(self, x):
+        return self.model.interpolate(self.integ.v, x)
+
+    def wire_acceleration(self, x):
+        return self.model.interpolate(self.integ.a, x)
+
+    def support_uplift(self) -> np.ndarray:
+        """Dynamic contact-wire uplift at every support [m] (0 at fixed ends)."""
+        r = self.model.support_cw_red
+        return np.where(r >= 0, self.integ.q[np.maximum(r, 0)], 0.0)
+
+    def dropper_tension(self) -> np.ndarray:
+        """Dropper tensions [N] (>= 0; 0 = slack)."""
+        if self.links is None:
+            return self.model.static.dropper_tension.copy()
+        return self.links.T0 + self.links.k * self.links.elongation(self.integ.q) + self.links.z
+
+    def get_state(self) -> dict:
+        return self.integ.get_state()
+
+    def set_state(self, st: dict) -> None:
+        self.integ.set_state(st)

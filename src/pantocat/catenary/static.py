@@ -1,0 +1,143 @@
+"""Static state under gravity with form-finding of the dropper lengths (presag).
+
+The contact wire (CW) is a tensioned beam loaded by its weight, the clamp and
+dropper-end masses, the dropper tensions F_d (upward) and the steady-arm
+reactions.  Form-finding imposes the design geometry: z_CW = -sag_d at every
+dropper and z_CW = 0 (registration height) at every support with a steady arm.
+These are linear constraints, so the CW problem is one bordered (KKT) solve
+
+    [K_cw  B] [ z ]   [f_cw]
+    [B^T   0] [-F ] = [z_target]
+
+whose multipliers are the dropper tensions and steady-arm forces.  The
+messenger (MW) then carries the dropper tensions (downward) and its weight,
+held at z = encumbrance at the supports: a second KKT solve.  The dropper
+lengths follow as L_d = z_MW - z_CW at the dropper; the dropper masses
+(mu_d L_d, half at each end) change the loads, so the two solves are repeated
+until the lengths settle (a fixed point converging in 2-3 rounds).
+
+The state is valid only if every dropper is in tension with a positive length;
+otherwise the presag cannot be met and a ValidationError names the dropper.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.sparse as sp
+from scipy.sparse.linalg import spsolve
+
+from ..errors import SolverError, ValidationError
+
+
+@dataclass
+class StaticState:
+    z: np.ndarray  # full DOF vector of the static state (z and theta of every wire node)
+    dropper_length: np.ndarray  # m
+    dropper_tension: np.ndarray  # N (spring tension, equal at both ends with the mass lumped)
+    steady_arm_force: np.ndarray  # N, upward on the CW at each support (nan where no steady arm)
+    messenger_support_force: np.ndarray  # N, upward on the MW at each support (nan where none)
+    rounds: int
+
+
+def kkt_solve(K: sp.spmatrix, f: np.ndarray, rows: np.ndarray, values: np.ndarray):
+    """Solve K z = f + B lam subject to z[rows] = values; returns (z, lam)."""
+    n = K.shape[0]
+    m = len(rows)
+    B = sp.csr_matrix((np.ones(m), (rows, np.arange(m))), shape=(n, m))
+    A = sp.bmat([[K, B], [B.T, None]], format="csc")
+    sol = spsolve(A, np.concatenate([f, values]))
+    if not np.isfinite(sol).all():
+        raise SolverError("singular static problem: a wire is not held (free ends need supports)")
+    return sol[:n], -sol[n:]
+
+
+def form_find(
+    K_wire: list[sp.spmatrix],
+    f_wire: list[np.ndarray],
+    wire_dofs: list[np.ndarray],
+    fixed: list[tuple[np.ndarray, np.ndarray]],
+    dropper_nodes_local: np.ndarray,
+    target_z_cw: np.ndarray,
+    support_nodes_cw: np.ndarray,
+    support_nodes_mw: np.ndarray,
+    encumbrance: float,
+    dropper_mu: float,
+    gravity: float,
+    n_dof: int,
+    tol: float = 1e-10,
+    max_rounds: int = 50,
+) -> StaticState:
+    """Form-finding of the two-wire (or single-wire) catenary.
+
+    Parameters are per wire (index 0 = contact, 1 = messenger), in the wire's local
+    DOF numbering (2 DOFs per node: local dof 2 j = z, 2 j + 1 = theta):
+    ``K_wire`` beam stiffness, ``f_wire`` gravity loads of the wire and of the
+    length-independent lumps, ``wire_dofs`` the global DOF of each local DOF,
+    ``fixed`` (local dofs, prescribed values) of the end conditions.
+    """
+    nw = len(K_wire)
+    nd = len(dropper_nodes_local)
+    zc_rows = 2 * dropper_nodes_local
+    lengths = np.full(nd, encumbrance)
+    z_full = np.zeros(n_dof)
+    F = np.zeros(nd)
+    sa = np.full(len(support_nodes_cw), np.nan)
+    ms = np.full(len(support_nodes_mw), np.nan)
+    for rounds in range(1, max_rounds + 1):
+        half_w = 0.5 * dropper_mu * lengths * gravity  # weight of half a dropper at each end
+        # contact wire
+        f = f_wire[0].copy()
+        f[zc_rows] -= half_w
+        fx_rows, fx_vals = fixed[0]
+        sup_rows = 2 * support_nodes_cw
+        free_sup = ~np.isin(sup_rows, fx_rows)
+        rows = np.concatenate([zc_rows, sup_rows[free_sup], fx_rows])
+        vals = np.concatenate([target_z_cw, np.zeros(free_sup.sum()), fx_vals])
+        z_cw, lam = kkt_solve(K_wire[0], f, rows, vals)
+        F = lam[:nd]
+        sa[:] = np.nan
+        sa[free_sup] = lam[nd : nd + free_sup.sum()]
+        z_full[wire_dofs[0]] = z_cw
+        if nw == 1:
+            return StaticState(z_full, np.zeros(0), np.zeros(0), sa, ms, rounds)
+        # messenger wire
+        f = f_wire[1].copy()
+        f[zc_rows] -= half_w + F
+        fx_rows, fx_vals = fixed[1]
+        sup_rows = 2 * support_nodes_mw
+        free_sup = ~np.isin(sup_rows, fx_rows)
+        rows = np.concatenate([sup_rows[free_sup], fx_rows])
+        vals = np.concatenate([np.full(free_sup.sum(), encumbrance), fx_vals])
+        z_mw, lam = kkt_solve(K_wire[1], f, rows, vals)
+        ms[:] = np.nan
+        ms[free_sup] = lam[: free_sup.sum()]
+        z_full[wire_dofs[1]] = z_mw
+        new_lengths = z_mw[zc_rows] - z_cw[zc_rows]
+        change = np.max(np.abs(new_lengths - lengths)) if nd else 0.0
+        lengths = new_lengths
+        if change < tol * max(1.0, encumbrance):
+            break
+    else:  # pragma: no cover - the fixed point converges geometrically
+        raise SolverError("form-finding of the dropper lengths did not converge")
+    return StaticState(z_full, lengths, F, sa, ms, rounds)
+
+
+def check_droppers(state: StaticState, spans: np.ndarray, positions: np.ndarray) -> None:
+    """Reject a static state with a dropper in compression or of non-positive length."""
+    problems = []
+    for i, (L, T) in enumerate(zip(state.dropper_length, state.dropper_tension)):
+        where = f"dropper {i % len(positions)} of span {spans[i]} (x = {positions[i % len(positions)]:g} m in the span)"
+        if not L > 0:
+            problems.append(
+                f"presag.target_sag[{i % len(positions)}]: cannot be met: {where} would have length {L:.4g} m "
+                f"(the messenger would lie below the contact wire); reduce the sag or raise layout.encumbrance"
+            )
+        elif not T > 0:
+            problems.append(
+                f"presag.target_sag[{i % len(positions)}]: cannot be met: {where} would be in compression "
+                f"({T:.4g} N) and droppers carry tension only; choose a sag profile the messenger can hold"
+            )
+    if problems:
+        raise ValidationError(sorted(set(problems)), "static form-finding")
