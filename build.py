@@ -67,6 +67,17 @@ pythonfmu imports this from the FMU's resources/ folder (first on sys.path), so
 before; PantocatSlave compares the imported package with ``bundle_hash``.
 """
 
+# pythonfmu 0.7.0's C wrapper (findClass) imports this module once per process, then
+# on every fmi2Instantiate re-executes this file with the module's dict as globals and
+# Py_DECREFs that dict, a borrowed reference: one reference too few per instance, so
+# the dict is freed after a few instances and the next one finds garbage (wrong
+# module, or a crash).  Each execution adds one reference here, which balances it.
+globals().setdefault("_pythonfmu_refcount_fix", []).append(globals())
+
+# The class below is the one of the *first* import in this process; this line runs
+# for the FMU being instantiated now, so PantocatSlave can compare its bundle.
+globals()["_instantiating_bundle"] = ("{bundle_hash}", "{version}")
+
 from {module} import {cls} as _Adapter
 
 

@@ -555,19 +555,25 @@ class PantocatSlave(Fmi2Slave):
             self.log(traceback.format_exc(), Fmi2Status.error)
 
     def _check_bundle(self) -> None:
-        want = type(self).bundle_hash
+        import sys
+
+        import pantocat
+
+        cls = type(self)
+        entry = sys.modules.get(cls.__module__)
+        want, want_version = getattr(entry, "_instantiating_bundle",
+                                     (cls.bundle_hash, cls.bundle_version))
         if not want:
             return
-        import pantocat
 
         root = Path(pantocat.__file__).resolve().parent
         have = _cached_hash(str(root))
         if have == want:
             return
         msg = (f"the imported pantocat package ({root}, version {pantocat.__version__}) is not "
-               f"the copy bundled in this FMU (version {type(self).bundle_version}); "
+               f"the copy bundled in this FMU (version {want_version}); "
                "another FMU or the host imported pantocat first (shared sys.modules)")
-        if pantocat.__version__ != type(self).bundle_version:
+        if pantocat.__version__ != want_version:
             self._failed = msg
             self.log(f"{self.instance_name}: {msg}; refusing to run", Fmi2Status.error)
         else:

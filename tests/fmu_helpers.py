@@ -1,0 +1,243 @@
+"""Shared helpers and session fixtures for the FMU tests (imported by the test modules).
+
+Not a conftest: import the fixtures you use, e.g.
+``from fmu_helpers import built_fmus, FmpyInstance, run_isolated``.
+
+* ``built_fmus`` -- session fixture: ``build.build()`` into a session tmp dir.
+* ``toy_fmu`` -- session fixture: ``tests/fmu_toy.py`` built on PantocatSlave.
+* :class:`FmpyInstance` -- an in-process fmpy ``FMU2Slave`` addressed by variable name.
+* :func:`run_isolated` -- run an FMU with fmpy in a *subprocess* (for crash-safety
+  checks) and return the FMI statuses, the logged messages and the exit code.
+* :func:`run_libcosim` -- run one FMU with libcosimpy, inputs given per step.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+TESTS = Path(__file__).resolve().parent
+ROOT = TESTS.parent
+if str(ROOT) not in sys.path:
+    sys.path.insert(0, str(ROOT))
+
+import build as _build  # noqa: E402  (repo top-level build.py)
+
+
+# ----------------------------------------------------------------------- fixtures
+@pytest.fixture(scope="session")
+def built_fmus(tmp_path_factory) -> dict[str, Path]:
+    """Pantograph.fmu and Catenary.fmu built from the working tree (once per session)."""
+    return _build.build(dest=tmp_path_factory.mktemp("fmus"))
+
+
+@pytest.fixture(scope="session")
+def toy_fmu(tmp_path_factory) -> Path:
+    """A toy slave on PantocatSlave built into a real FMU (tests/fmu_toy.py)."""
+    return _build.build_fmu("Toy", "fmu_toy", "Toy", dest=tmp_path_factory.mktemp("toy"),
+                            extra_files=[TESTS / "fmu_toy.py"])
+
+
+# ------------------------------------------------------------------ fmpy in process
+class FmpyInstance:
+    """fmpy FMU2Slave with name-based access; FMI errors come back as statuses."""
+
+    def __init__(self, fmu_path, instance_name="inst", start_values=None, logging_on=False,
+                 start_time=0.0, stop_time=None, init_inputs=None):
+        from fmpy import extract, read_model_description
+        from fmpy.fmi2 import FMU2Slave
+
+        self.path = Path(fmu_path)
+        self.md = read_model_description(str(self.path))
+        self.vars = {v.name: v for v in self.md.modelVariables}
+        self.dir = extract(str(self.path))
+        self.fmu = FMU2Slave(guid=self.md.guid, unzipDirectory=self.dir,
+                             modelIdentifier=self.md.coSimulation.modelIdentifier,
+                             instanceName=instance_name)
+        self.fmu.instantiate(loggingOn=logging_on)
+        self.fmu.setupExperiment(startTime=start_time, stopTime=stop_time)
+        self.set(**(start_values or {}))
+        self.fmu.enterInitializationMode()
+        self.set(**(init_inputs or {}))
+        self.fmu.exitInitializationMode()
+        self.t = start_time
+
+    def set(self, **values):
+        for name, value in values.items():
+            v = self.vars[name]
+            vr = [v.valueReference]
+            if v.type == "Real":
+                self.fmu.setReal(vr, [float(value)])
+            elif v.type == "Integer":
+                self.fmu.setInteger(vr, [int(value)])
+            elif v.type == "Boolean":
+                self.fmu.setBoolean(vr, [bool(value)])
+            else:
+                self.fmu.setString(vr, [str(value)])
+
+    def get(self, *names):
+        out = []
+        for name in names:
+            v = self.vars[name]
+            vr = [v.valueReference]
+            if v.type == "Real":
+                out.append(self.fmu.getReal(vr)[0])
+            elif v.type == "Integer":
+                out.append(self.fmu.getInteger(vr)[0])
+            elif v.type == "Boolean":
+                out.append(self.fmu.getBoolean(vr)[0])
+            else:
+                out.append(self.fmu.getString(vr)[0])
+        return out
+
+    def step(self, h, t=None):
+        """doStep from ``t`` (default: the end of the previous step); returns the status."""
+        from fmpy.fmi1 import FMICallException
+
+        t = self.t if t is None else t
+        try:
+            self.fmu.doStep(currentCommunicationPoint=t, communicationStepSize=h)
+        except FMICallException as exc:
+            return exc.status
+        self.t = t + h
+        return 0
+
+    def close(self):
+        import shutil
+
+        try:
+            self.fmu.terminate()
+        finally:
+            self.fmu.freeInstance()
+            shutil.rmtree(self.dir, ignore_errors=True)
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.close()
+
+
+# ------------------------------------------------------------- fmpy in a subprocess
+def run_isolated(fmu_path, start_values=None, n_steps=3, h=1e-3, inputs=None,
+                 stop_time=None, timeout=120) -> dict:
+    """Run an FMU in a fresh Python process with fmpy, logging on.
+
+    Returns ``{"returncode", "statuses", "log", "stdout", "stderr", "outputs"}`` where
+    ``statuses`` maps each FMI call (``exitInitializationMode``, ``doStep[i]``,
+    ``terminate``, ``freeInstance``) to its status (0 ok, 2 discard, 4 fatal) and
+    ``log`` holds the lines the FMU logged (``[ERROR] ...``).  A segfault shows up
+    as a negative ``returncode``.
+    """
+    args = dict(fmu=str(fmu_path), start_values=start_values or {}, n_steps=n_steps, h=h,
+                inputs=inputs or {}, stop_time=stop_time)
+    code = "import fmu_helpers, sys; fmu_helpers._isolated_main(sys.argv[1])"
+    env = dict(os.environ)
+    env["PYTHONPATH"] = os.pathsep.join([str(TESTS), env.get("PYTHONPATH", "")])
+    proc = subprocess.run([sys.executable, "-c", code, json.dumps(args)], capture_output=True,
+                          text=True, timeout=timeout, env=env, cwd=str(TESTS))
+    result = {"statuses": {}, "outputs": {}}
+    log = []
+    for line in proc.stdout.splitlines():
+        if line.startswith("RESULT:"):
+            result.update(json.loads(line[len("RESULT:"):]))
+        elif line.startswith("["):
+            log.append(line)
+    result.update(returncode=proc.returncode, log=log, stdout=proc.stdout, stderr=proc.stderr)
+    return result
+
+
+def _isolated_main(argjson: str) -> None:  # pragma: no cover - runs in the subprocess
+    from fmpy import extract, read_model_description
+    from fmpy.fmi1 import FMICallException
+    from fmpy.fmi2 import FMU2Slave
+
+    a = json.loads(argjson)
+    md = read_model_description(a["fmu"], validate=False)
+    variables = {v.name: v for v in md.modelVariables}
+    statuses: dict[str, int] = {}
+
+    def call(name, f, *args, **kw):
+        try:
+            f(*args, **kw)
+            statuses[name] = 0
+        except FMICallException as exc:
+            statuses[name] = exc.status
+        print(f"RESULT:{json.dumps({'statuses': statuses})}", flush=True)
+
+    def setv(name, value):
+        v = variables[name]
+        vr = [v.valueReference]
+        f = {"Real": fmu.setReal, "Integer": fmu.setInteger, "Boolean": fmu.setBoolean,
+             "String": fmu.setString}[v.type]
+        call(f"set {name}", f, vr, [value])
+
+    d = extract(a["fmu"])
+    fmu = FMU2Slave(guid=md.guid, unzipDirectory=d, modelIdentifier=md.coSimulation.modelIdentifier,
+                    instanceName="isolated")
+    fmu.instantiate(loggingOn=True)
+    call("setupExperiment", fmu.setupExperiment, startTime=0.0, stopTime=a["stop_time"])
+    for name, value in a["start_values"].items():
+        setv(name, value)
+    call("enterInitializationMode", fmu.enterInitializationMode)
+    call("exitInitializationMode", fmu.exitInitializationMode)
+    for name, value in a["inputs"].items():
+        setv(name, value)
+    for i in range(a["n_steps"]):
+        call(f"doStep[{i}]", fmu.doStep, currentCommunicationPoint=i * a["h"],
+             communicationStepSize=a["h"])
+    outputs = {}
+    for v in md.modelVariables:
+        if v.causality == "output" and v.type == "Real":
+            outputs[v.name] = fmu.getReal([v.valueReference])[0]
+    print(f"RESULT:{json.dumps({'outputs': outputs})}", flush=True)
+    call("terminate", fmu.terminate)
+    call("freeInstance", fmu.freeInstance)
+
+
+# ------------------------------------------------------------------------ libcosimpy
+def run_libcosim(fmu_path, start_values=None, inputs_per_step=None, n_steps=10, h=1e-3,
+                 outputs=()) -> dict:
+    """Run one FMU with libcosimpy (libcosim's C++ master, FMU loaded in this process).
+
+    ``inputs_per_step(i) -> {name: value}`` gives input values applied before step i
+    (through an override manipulator).  Returns ``{"ok": bool, "values": [[...] per
+    step after stepping], "status": str}``.
+    """
+    from libcosimpy.CosimExecution import CosimExecution
+    from libcosimpy.CosimLogging import CosimLogLevel, log_output_level
+    from libcosimpy.CosimManipulator import CosimManipulator
+    from libcosimpy.CosimObserver import CosimObserver
+    from libcosimpy.CosimSlave import CosimLocalSlave
+
+    log_output_level(CosimLogLevel.ERROR)
+    step_ns = int(round(h * 1e9))
+    ex = CosimExecution.from_step_size(step_ns)
+    slave = CosimLocalSlave(fmu_path=str(fmu_path), instance_name="lc")
+    idx = ex.add_local_slave(slave)
+    refs = {v.name.decode(): v.reference for v in ex.slave_variables(idx)}
+    obs = CosimObserver.create_last_value()
+    ex.add_observer(obs)
+    manip = CosimManipulator.create_override()
+    ex.add_manipulator(manip)
+    for name, value in (start_values or {}).items():
+        if isinstance(value, str):
+            ex.string_initial_value(idx, refs[name], value)
+        else:
+            ex.real_initial_value(idx, refs[name], float(value))
+    values, ok = [], True
+    for i in range(n_steps):
+        if inputs_per_step is not None:
+            inp = inputs_per_step(i)
+            if inp:
+                manip.slave_real_values(idx, [refs[n] for n in inp], [float(x) for x in inp.values()])
+        if not ex.step(1):
+            ok = False
+            break
+        values.append(obs.last_real_values(idx, [refs[n] for n in outputs]))
+    return {"ok": ok, "values": values, "status": repr(ex.status())}

@@ -1,0 +1,258 @@
+"""PantocatSlave base class: compliance, units, guarded errors, state -- on a toy FMU."""
+
+from __future__ import annotations
+
+import os
+import time
+import zipfile
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from fmu_helpers import TESTS, FmpyInstance, _build, run_isolated, toy_fmu  # noqa: F401
+
+from pantocat.fmi.base import UNITS, PantocatSlave, decode_state, encode_state
+
+pytestmark = pytest.mark.fmu
+
+
+def _xml(fmu: Path):
+    from lxml import etree
+
+    with zipfile.ZipFile(fmu) as z:
+        return etree.fromstring(z.read("modelDescription.xml"))
+
+
+# ------------------------------------------------------------------ modelDescription
+def test_toy_fmu_passes_fmpy_validation(toy_fmu):
+    from fmpy.validation import validate_fmu
+
+    assert validate_fmu(str(toy_fmu)) == []
+
+
+def test_model_description_matches_fmi2_xsd(toy_fmu):
+    import fmpy
+    from lxml import etree
+
+    xsd = Path(fmpy.__file__).parent / "schema" / "fmi2" / "fmi2ModelDescription.xsd"
+    schema = etree.XMLSchema(etree.parse(str(xsd)))
+    root = _xml(toy_fmu)
+    assert schema.validate(root), schema.error_log
+
+
+def test_units_declared_with_base_units(toy_fmu):
+    root = _xml(toy_fmu)
+    units = {u.get("name"): dict(u.find("BaseUnit").attrib) for u in root.find("UnitDefinitions")}
+    assert set(units) == set(UNITS)
+    assert units["N"] == {"kg": "1", "m": "1", "s": "-2"}
+    assert units["N.s/m"] == {"kg": "1", "s": "-1"}
+    declared = {sv.get("name"): sv[0].get("unit") for sv in root.find("ModelVariables")}
+    assert declared["gain"] == "N/m" and declared["u"] == "m/s" and declared["y"] == "m"
+    assert declared["probe_x[2]"] == "m" and declared["mass"] == "kg"
+    real = root.find("ModelVariables/ScalarVariable[@name='gain']/Real")
+    assert real.get("min") == "0" and real.get("max") == "10"
+
+
+def test_model_structure_lists_outputs_and_initial_unknowns(toy_fmu):
+    root = _xml(toy_fmu)
+    svs = list(root.find("ModelVariables"))
+    out_idx = [str(i + 1) for i, sv in enumerate(svs) if sv.get("causality") == "output"]
+    outs = root.find("ModelStructure/Outputs")
+    inits = root.find("ModelStructure/InitialUnknowns")
+    assert [u.get("index") for u in outs] == out_idx
+    assert [u.get("index") for u in inits] == out_idx
+    assert all(u.get("dependencies") == "" for u in outs)  # no direct feedthrough
+    cs = root.find("CoSimulation")
+    assert cs.get("canGetAndSetFMUstate") == "true" and cs.get("canSerializeFMUstate") == "true"
+    assert root.get("variableNamingConvention") == "structured"
+    for sv in svs:
+        if sv.get("causality") == "parameter":
+            assert sv.get("variability") in ("fixed", "tunable")
+
+
+# ------------------------------------------------------------------ running
+def test_toy_runs_and_integrates(toy_fmu):
+    with FmpyInstance(toy_fmu, start_values={"gain": 3.0}) as inst:
+        inst.set(u=2.0)
+        for _ in range(10):
+            assert inst.step(0.01) == 0
+        y, pz2 = inst.get("y", "probe_z[2]")
+        n, = inst.get("n")
+    assert n == 10
+    assert y == pytest.approx(0.6, rel=1e-2)
+    assert pz2 == pytest.approx(2.0 * y)
+
+
+def test_bad_parameter_gives_error_message_and_discard_without_crash(toy_fmu):
+    r = run_isolated(toy_fmu, start_values={"gain": 20.0}, n_steps=2)
+    assert r["returncode"] == 0, r["stderr"]
+    st = r["statuses"]
+    assert st["set gain"] == 0  # pythonfmu cannot return fmi2Error from a setter
+    assert st["exitInitializationMode"] == 0
+    assert st["doStep[0]"] == 2 and st["doStep[1]"] == 2  # fmi2Discard, every step
+    assert st["terminate"] == 0 and st["freeInstance"] == 0
+    errors = [line for line in r["log"] if line.startswith("[ERROR]")]
+    assert any("gain" in e and "[0, 10]" in e and "20" in e for e in errors), r["log"]
+    assert any("initialization failed" in e for e in errors)
+
+
+def test_bad_string_parameter_names_the_choices(toy_fmu):
+    r = run_isolated(toy_fmu, start_values={"mode": "rk4"}, n_steps=1)
+    assert r["returncode"] == 0
+    assert r["statuses"]["doStep[0]"] == 2
+    assert any("mode" in e and "'euler'" in e and "'rk4'" in e for e in r["log"]), r["log"]
+
+
+def test_exception_in_step_is_discard_and_host_survives(toy_fmu):
+    r = run_isolated(toy_fmu, start_values={"mode": "boom"}, n_steps=3)
+    assert r["returncode"] == 0, r["stderr"]
+    assert [r["statuses"][f"doStep[{i}]"] for i in range(3)] == [2, 2, 2]
+    assert r["statuses"]["terminate"] == 0 and r["statuses"]["freeInstance"] == 0
+    assert any("RuntimeError: boom" in e for e in r["log"])
+    assert r["outputs"]["y"] == 0.0  # last good values
+
+
+def test_unexpected_communication_point_is_discarded(toy_fmu):
+    with FmpyInstance(toy_fmu, logging_on=False) as inst:
+        inst.set(u=1.0)
+        assert inst.step(0.01) == 0
+        assert inst.step(0.01, t=0.5) == 2  # not the end of the previous step
+        assert inst.step(0.01) == 0  # the instance is still usable
+        assert inst.get("n") == [2]
+
+
+def test_fixed_parameter_after_initialization_is_ignored(toy_fmu):
+    with FmpyInstance(toy_fmu, logging_on=False) as inst:
+        inst.set(gain=5.0)
+        assert inst.get("gain") == [2.0]
+        assert inst.step(0.01) == 0
+
+
+# ------------------------------------------------------------------ state
+def _run(inst, n, h=0.01):
+    for i in range(n):
+        inst.set(u=np.sin(0.3 * i))
+        assert inst.step(h) == 0
+    return inst.get("y", "probe_z[1]", "probe_z[2]", "n")
+
+
+def test_state_save_step_restore_step_is_bitwise_identical(toy_fmu):
+    with FmpyInstance(toy_fmu, logging_on=False) as inst:
+        _run(inst, 7)
+        s = inst.fmu.getFMUstate()
+        t_saved = inst.t
+        a = _run(inst, 20)
+        inst.fmu.setFMUstate(s)
+        inst.t = t_saved
+        b = _run(inst, 20)
+        inst.fmu.setFMUstate(s)  # the same state can be restored again
+        inst.t = t_saved
+        c = _run(inst, 20)
+        inst.fmu.freeFMUstate(s)
+    assert a == b == c
+
+
+def test_serialized_state_restores_in_a_second_instance(toy_fmu):
+    with FmpyInstance(toy_fmu, instance_name="a", logging_on=False) as one, \
+            FmpyInstance(toy_fmu, instance_name="b", logging_on=False) as two:
+        _run(one, 9)
+        s = one.fmu.getFMUstate()
+        blob = one.fmu.serializeFMUstate(s)
+        one.fmu.freeFMUstate(s)
+        t_saved = one.t
+        a = _run(one, 15)
+        s2 = two.fmu.deSerializeFMUstate(blob)
+        two.fmu.setFMUstate(s2)
+        two.fmu.freeFMUstate(s2)
+        two.t = t_saved
+        b = _run(two, 15)
+    assert a == b
+
+
+def test_state_encoding_round_trip_is_exact():
+    state = {
+        "a": np.random.default_rng(1).standard_normal((3, 4)),
+        "i": np.arange(5, dtype=np.intp),
+        "b": np.array([True, False]),
+        "f32": np.linspace(0, 1, 3, dtype=np.float32),
+        "scalars": [1, 2.5, float("inf"), float("nan"), None, "s", np.float64(0.1), np.int64(7)],
+        "nested": {"t": (1, 2), "empty": np.zeros(0)},
+    }
+    back = decode_state(encode_state(state))
+    for key in ("a", "i", "b", "f32"):
+        assert back[key].dtype == state[key].dtype
+        np.testing.assert_array_equal(back[key], state[key])
+    assert back["scalars"][:3] == [1, 2.5, float("inf")]
+    assert np.isnan(back["scalars"][3]) and back["scalars"][4:6] == [None, "s"]
+    assert back["scalars"][6] == 0.1 and back["scalars"][7] == 7
+    assert back["nested"]["t"] == (1, 2) and back["nested"]["empty"].shape == (0,)
+    with pytest.raises(ValueError):
+        decode_state(b'{"magic": "something else"}')
+
+
+# ------------------------------------------------------------------ guard, in process
+class _Plain(PantocatSlave):
+    def __init__(self, **kw):
+        super().__init__(**kw)
+        self.param("p", 1.0, min=0.0, max=2.0)
+        self.output("y", 0.0, unit="m")
+
+    def on_step(self, t, h):
+        self.v["y"] += h
+
+
+def test_guard_turns_exceptions_into_safe_results():
+    s = _Plain(instance_name="g")
+    assert s.get_real([99]) == [0.0]  # unknown value reference: logged, not raised
+    s.set_real([99], [1.0])
+    s.set_string([0], ["x"])  # wrong type
+    assert [m.status for m in s.log_queue].count(3) == 3
+    s.setup_experiment(0.0, None, None)
+    s.enter_initialization_mode()
+    s.exit_initialization_mode()
+    assert s.do_step(0.0, 0.1) is True
+    assert s.do_step(0.1, float("nan")) is False
+
+
+def test_bundle_guard_reports_a_foreign_pantocat():
+    import pantocat
+
+    same_version = type("Bundled", (_Plain,), {"bundle_hash": "0" * 64,
+                                                "bundle_version": pantocat.__version__})
+    s = same_version(instance_name="w")
+    assert any(m.status == 1 and "not the copy bundled" in m.msg for m in s.log_queue)
+    assert s._failed is None
+    other_version = type("Bundled2", (_Plain,), {"bundle_hash": "0" * 64, "bundle_version": "0.0.0-x"})
+    s2 = other_version(instance_name="e")
+    assert s2._failed and any(m.status == 3 for m in s2.log_queue)
+    s2.setup_experiment(0.0, None, None)
+    s2.exit_initialization_mode()
+    assert s2.do_step(0.0, 0.1) is False
+
+
+def test_bundled_fmu_matches_working_tree_hash(toy_fmu):
+    from pantocat.fmi import package_source_hash
+
+    info = _build.read_build_info(toy_fmu)
+    assert info["bundle_hash"] == package_source_hash()
+    with zipfile.ZipFile(toy_fmu) as z:
+        names = z.namelist()
+    assert "resources/pantocat/fmi/base.py" in names
+    assert not any("__pycache__" in n for n in names)
+
+
+# ------------------------------------------------------------------ build staleness
+def test_build_skips_up_to_date_and_rebuilds_on_change(tmp_path):
+    toy = tmp_path / "fmu_toy.py"
+    toy.write_text((TESTS / "fmu_toy.py").read_text())
+    first = _build.build_fmu("Toy", "fmu_toy", "Toy", dest=tmp_path / "out", extra_files=[toy])
+    m1 = first.stat().st_mtime_ns
+    time.sleep(0.01)
+    again = _build.build_fmu("Toy", "fmu_toy", "Toy", dest=tmp_path / "out", extra_files=[toy])
+    assert again == first and again.stat().st_mtime_ns == m1  # skipped
+    toy.write_text(toy.read_text() + "\n# changed\n")
+    third = _build.build_fmu("Toy", "fmu_toy", "Toy", dest=tmp_path / "out", extra_files=[toy])
+    assert third.stat().st_mtime_ns != m1  # rebuilt
+    assert not list((tmp_path / "out").glob(".*.tmp"))
+    assert os.path.getsize(third) > 0
