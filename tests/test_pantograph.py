@@ -121,7 +121,7 @@ def test_static_stiffness_consistent_with_k1():
 
 
 # --------------------------------------------- (c) exact integrator accuracy
-def _rhs(params, kc, dc, zw, vw, unilateral):
+def _rhs(params, kc, dc, zw, vw, unilateral, zw_rate=0.0, vw_rate=0.0, t_end=0.0):
     M = mass_matrix(params)
     K = stiffness_matrix(params)
     D = damping_matrix(params)
@@ -134,7 +134,9 @@ def _rhs(params, kc, dc, zw, vw, unilateral):
 
     def f(t, x):
         z, v = x[:n], x[n:]
-        lin = kc * (z[-1] - zw) + dc * (v[-1] - vw)
+        zwt = zw + zw_rate * (t - t_end)  # linear ramp ending at (zw, vw) when rates != 0
+        vwt = vw + vw_rate * (t - t_end)
+        lin = kc * (z[-1] - zwt) + dc * (v[-1] - vwt)
         fc = max(0.0, lin) if unilateral else lin
         a = minv @ (g - K @ z - D @ v - fc * np.eye(n)[-1])
         return np.concatenate([v, a])
@@ -142,26 +144,29 @@ def _rhs(params, kc, dc, zw, vw, unilateral):
     return f
 
 
-def _reference(params, kc, dc, dt, zws, vws, unilateral, max_step=np.inf):
-    """solve_ivp (DOP853, tight tol) step by step on the same held input."""
+def _reference(params, kc, dc, dt, zws, vws, unilateral, max_step=np.inf, hold="zoh"):
+    """solve_ivp (DOP853, tight tol) step by step on the same held / ramped input."""
     n = params.n
     x = np.concatenate([np.full(n, P.F0 / kc), np.zeros(n)])
     out = []
+    zp, vp = 0.0, 0.0
     for zw, vw in zip(zws, vws):
-        sol = solve_ivp(_rhs(params, kc, dc, zw, vw, unilateral), (0, dt), x, method="DOP853",
+        rz, rv = ((zw - zp) / dt, (vw - vp) / dt) if hold == "linear" else (0.0, 0.0)
+        zp, vp = zw, vw
+        sol = solve_ivp(_rhs(params, kc, dc, zw, vw, unilateral, rz, rv, dt), (0, dt), x, method="DOP853",
                         rtol=1e-12, atol=1e-15, max_step=max_step)
         x = sol.y[:, -1]
         out.append(x.copy())
     return np.array(out)
 
 
-@pytest.mark.parametrize("kc, dc", [(50e3, 0.0), (1e6, 20.0)])
-def test_exact_integrator_vs_solve_ivp_in_contact(kc, dc):
+@pytest.mark.parametrize("kc, dc, hold", [(50e3, 0.0, "zoh"), (1e6, 20.0, "zoh"), (1e6, 20.0, "linear")])
+def test_exact_integrator_vs_solve_ivp_in_contact(kc, dc, hold):
     dt = 2e-3
     t = dt * np.arange(1, 301)
     zws = 0.003 * np.sin(2 * np.pi * 3.0 * t)
     vws = 0.003 * 2 * np.pi * 3.0 * np.cos(2 * np.pi * 3.0 * t)
-    mdl = PantographModel(P, kc=kc, dc=dc)
+    mdl = PantographModel(P, kc=kc, dc=dc, input_hold=hold)
     mdl.initialize(0.0)
     states = []
     for zw, vw in zip(zws, vws):
@@ -169,15 +174,16 @@ def test_exact_integrator_vs_solve_ivp_in_contact(kc, dc):
         states.append(np.concatenate([mdl.z, mdl.v]))
         assert mdl.in_contact
     states = np.array(states)
-    ref = _reference(P, kc, dc, dt, zws, vws, unilateral=False)
+    ref = _reference(P, kc, dc, dt, zws, vws, unilateral=False, hold=hold)
     scale = np.abs(ref).max(axis=0)
     err = np.abs(states - ref).max(axis=0) / scale
     assert err.max() < 1e-9  # round-off level (solve_ivp tolerance bound)
     assert mdl.n_loss == 0
 
 
-def test_zoh_converges_first_order_to_smooth_input():
-    """Versus the continuous sinusoid, the end-of-step hold is O(dt)."""
+@pytest.mark.parametrize("hold, order", [("zoh", 1), ("linear", 2)])
+def test_hold_convergence_order_to_smooth_input(hold, order):
+    """Versus the continuous sinusoid: end-of-step hold is O(dt), linear hold O(dt^2)."""
     kc = 50e3
     T = 0.5
     f = 2.0
@@ -190,13 +196,38 @@ def test_zoh_converges_first_order_to_smooth_input():
     zh_ref = sol.y[2, -1]
     errs = []
     for dt in (1e-2, 5e-3, 2.5e-3):
-        mdl = PantographModel(P, kc=kc)
+        mdl = PantographModel(P, kc=kc, input_hold=hold)
         mdl.initialize(0.0)
         for i in range(int(round(T / dt))):
             mdl.step(dt, zw((i + 1) * dt))
         errs.append(abs(mdl.z_head - zh_ref))
     ratios = np.array(errs[:-1]) / np.array(errs[1:])
-    assert np.all(ratios > 1.7) and np.all(ratios < 2.3)
+    assert np.all(ratios > 0.85 * 2 ** order) and np.all(ratios < 1.15 * 2 ** order)
+
+
+def test_zoh_force_is_advanced_by_half_a_step():
+    """ZOH of the end-of-step value: F_zoh(t) = F(t + dt/2) + kc v_w dt/2 (documented error)."""
+    kc, dt, f, A = 1e6, 1e-3, 2.0, 0.003
+    w = 2 * np.pi * f
+    res = {}
+    for hold in ("zoh", "linear"):
+        mdl = PantographModel(P, kc=kc, unilateral=False, input_hold=hold)
+        mdl.initialize(0.0)
+        F = []
+        n = 8000  # 8 s: transients (rates >= 2.3 1/s) decayed to 1e-8
+        for i in range(1, n + 1):
+            mdl.step(dt, A * np.sin(w * i * dt))
+            F.append(mdl.F_contact)
+        res[hold] = np.array(F[-1000:])
+    t = dt * np.arange(7001, 8001)
+    vw = A * w * np.cos(w * t)
+    # linear hold is the continuous solution to O(dt^2): use it as the reference
+    F_lin_adv = np.interp(t + dt / 2, t, res["linear"])
+    pred = F_lin_adv + kc * vw * dt / 2
+    inner = slice(5, -5)
+    spurious = kc * A * w * dt / 2  # amplitude of the spurious term (~19 N)
+    assert np.max(np.abs(res["zoh"] - res["linear"])[inner]) > 0.5 * spurious
+    assert np.max(np.abs(res["zoh"] - pred)[inner]) < 0.05 * spurious
 
 
 def test_loss_of_contact_when_wire_lifted_fast():

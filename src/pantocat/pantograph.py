@@ -213,20 +213,33 @@ class PantographModel:
         the contact spring also pulls (bilateral, linear) — only for verifying
         linear frequency-domain theory (:mod:`pantocat.geometric_force`) on
         profiles that would otherwise lose contact.
+    input_hold : {"zoh", "linear"}, optional
+        How the wire input is continued inside a step (Notes).  Default
+        ``"zoh"``: zero-order hold of the end-of-step value.
 
     Notes
     -----
     **Integrator.**  In each of its two states (in contact / free) the chain is a
     linear time-invariant system ``x' = A x + B u`` with ``x = [z, v]`` and the
-    input ``u = [z_w, v_w, g]``.  Over a step the wire input is held constant at
-    the value passed to :meth:`step`, i.e. a zero-order hold of the
-    *end-of-step* value (the value the co-simulation master provides at the
-    communication point).  For that held input the step is computed *exactly*
-    from the matrix exponential of the augmented matrix ``[[A, B], [0, 0]]*dt``
-    (``scipy.linalg.expm``, cached per ``dt`` and state): no stability limit,
-    no numerical damping, error at round-off level with respect to the held
-    input.  Versus a continuously varying wire height the hold is first-order
-    accurate (amplitude error ~ (w dt)^2/24, phase lead of dt/2).
+    input ``u = [z_w, v_w, g]``.  The values passed to :meth:`step` are the wire
+    height/velocity at the *end* of the step (what the co-simulation master
+    hands over at the communication point).  Inside the step the input is
+
+    * ``"zoh"`` (default): held constant at that end-of-step value over the whole
+      step (zero-order hold);
+    * ``"linear"``: interpolated linearly from the previous input (start of the
+      step; ``z_wire0`` after :meth:`initialize`) to the new one (first-order hold).
+
+    For that input the step is computed *exactly* from the matrix exponential
+    of the augmented matrix ``[[A, B, 0], [0, 0, I], [0, 0, 0]]*dt``
+    (``scipy.linalg.expm``, cached per ``dt`` and contact state): no stability
+    limit, no numerical damping, round-off error with respect to the held
+    input.  Versus a continuously moving wire the zero-order hold is
+    first-order: the head responds to an input advanced by ``dt/2``, so the
+    reported force is ``F(t + dt/2) + kc v_w dt/2`` — a spurious contact
+    "damper" ``kc dt/2`` in the output (25 N s/m for 50 kN/m and 1 ms, 1 kN s/m
+    for 2 MN/m).  The linear hold is second-order and free of that term; use
+    it with stiff contacts or coarse steps.
 
     **Contact switching.**  Each step is first predicted with the in-contact
     system (kc, dc in).  If the contact force at the end of that step would be
@@ -238,12 +251,16 @@ class PantographModel:
     ``2 pi sqrt(m_N/kc)`` when contact losses matter.
     """
 
-    def __init__(self, params: PantographParams, kc: float = DEFAULT_KC, dc: float = 0.0, unilateral: bool = True):
+    def __init__(self, params: PantographParams, kc: float = DEFAULT_KC, dc: float = 0.0, unilateral: bool = True,
+                 input_hold: str = "zoh"):
         params.validate()
         p = Problems("PantographModel")
         self.kc = _check_scalar(p, "kc", kc, 0.0, True, "N/m")
         self.dc = _check_scalar(p, "dc", dc, 0.0, False, "N s/m")
+        if input_hold not in ("zoh", "linear"):
+            p.add("input_hold", f"must be 'zoh' or 'linear', got {input_hold!r}")
         p.raise_if_any()
+        self.input_hold = input_hold
         self.params = PantographParams(params.m, params.k, params.d, params.F0)
         self.unilateral = bool(unilateral)
         n = self.params.n
@@ -279,18 +296,24 @@ class PantographModel:
         B[n:, :] = minv @ E
         return A, B
 
-    def _discrete(self, dt: float, contact: bool) -> tuple[np.ndarray, np.ndarray]:
-        """Exact ZOH discretisation ``x+ = Phi x + Gamma u`` (cached per dt and state)."""
+    def _discrete(self, dt: float, contact: bool) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Exact discretisation ``x+ = Phi x + Gamma0 u0 + Gamma1 du`` (cached per dt and state).
+
+        ``u0`` is the input at the start of the step and ``du`` its constant rate
+        over the step (``du = 0``: zero-order hold).  Obtained from
+        ``expm([[A, B, 0], [0, 0, I], [0, 0, 0]] dt)``.
+        """
         key = (dt, contact)
         hit = self._cache.get(key)
         if hit is None:
             A, B = self._system(contact)
             ns, ni = A.shape[0], B.shape[1]
-            S = np.zeros((ns + ni, ns + ni))
+            S = np.zeros((ns + 2 * ni, ns + 2 * ni))
             S[:ns, :ns] = A
-            S[:ns, ns:] = B
+            S[:ns, ns:ns + ni] = B
+            S[ns:ns + ni, ns + ni:] = np.eye(ni)
             E = scipy.linalg.expm(S * dt)
-            hit = (E[:ns, :ns].copy(), E[:ns, ns:].copy())
+            hit = (E[:ns, :ns].copy(), E[:ns, ns:ns + ni].copy(), E[:ns, ns + ni:].copy())
             if len(self._cache) > 64:  # variable-step masters: keep the cache bounded
                 self._cache.clear()
             self._cache[key] = hit
@@ -352,15 +375,22 @@ class PantographModel:
         vw = _check_scalar(p, "v_wire", v_wire, -np.inf, True, "m/s")
         p.raise_if_any()
         x = np.concatenate([self._z, self._v])
-        u = np.concatenate([[zw, vw], self._g])
-        phi, gam = self._discrete(dt, True)
-        xn = phi @ x + gam @ u
+        if self.input_hold == "zoh":
+            u0 = np.concatenate([[zw, vw], self._g])
+            du = np.zeros_like(u0)
+        else:  # linear from the previous (start-of-step) input to the new one
+            u0 = np.concatenate([[self._zw, self._vw], self._g])
+            du = np.zeros_like(u0)
+            du[0] = (zw - self._zw) / dt
+            du[1] = (vw - self._vw) / dt
+        phi, gam0, gam1 = self._discrete(dt, True)
+        xn = phi @ x + gam0 @ u0 + gam1 @ du
         n = self._n
         lin = self.kc * (xn[n - 1] - zw) + self.dc * (xn[2 * n - 1] - vw)
         contact = True
         if self.unilateral and lin < 0.0:
-            phi, gam = self._discrete(dt, False)
-            xn = phi @ x + gam @ u
+            phi, gam0, gam1 = self._discrete(dt, False)
+            xn = phi @ x + gam0 @ u0 + gam1 @ du
             contact = False
         if not np.all(np.isfinite(xn)):
             raise SolverError(f"non-finite pantograph state at t = {self._t + dt} s")
