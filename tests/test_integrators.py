@@ -1,0 +1,138 @@
+"""Newmark / HHT-alpha: order of accuracy, spectral radius, energy conservation (eqs. 3.47-3.68)."""
+
+import math
+
+import numpy as np
+import pytest
+import scipy.sparse as sp
+
+from pantocat.errors import ValidationError
+from pantocat.integrators import Integrator, Scheme
+
+OMEGA = 2 * math.pi * 1.3  # rad/s
+XI = 0.05
+
+
+def sdof_exact(t, q0=1.0):
+    """Free vibration of a + 2 xi w v + w^2 q = 0, q(0) = q0, v(0) = 0."""
+    wd = OMEGA * math.sqrt(1 - XI**2)
+    return q0 * np.exp(-XI * OMEGA * t) * (np.cos(wd * t) + XI * OMEGA / wd * np.sin(wd * t))
+
+
+def run_sdof(scheme, dt, t_end=2.0):
+    M = sp.csr_matrix([[1.0]])
+    C = sp.csr_matrix([[2 * XI * OMEGA]])
+    K = sp.csr_matrix([[OMEGA**2]])
+    integ = Integrator(M, C, K, dt, scheme, q0=[1.0], v0=[0.0])
+    for _ in range(int(round(t_end / dt))):
+        integ.step()
+    return integ.t, integ.q[0]
+
+
+@pytest.mark.parametrize("scheme", [Scheme.newmark(), Scheme.hht(-0.1), Scheme.hht(-1 / 3)], ids=["newmark", "hht-0.1", "hht-1/3"])
+def test_second_order_convergence_damped_sdof(scheme):
+    errors = []
+    for dt in (0.02, 0.01, 0.005):
+        t, q = run_sdof(scheme, dt)
+        errors.append(abs(q - sdof_exact(t)))
+    orders = [math.log2(errors[i] / errors[i + 1]) for i in range(2)]
+    assert all(1.9 < p < 2.1 for p in orders), orders
+
+
+def test_newmark_with_numerical_damping_is_first_order():
+    """gamma > 1/2 (eq. 3.54) dissipates but loses second order (Chung & Hulbert 1993)."""
+    scheme = Scheme.newmark(beta=0.3025, gamma=0.6)
+    errors = [abs(run_sdof(scheme, dt)[1] - sdof_exact(run_sdof(scheme, dt)[0])) for dt in (0.005, 0.0025, 0.00125)]
+    orders = [math.log2(errors[i] / errors[i + 1]) for i in range(2)]
+    assert all(0.9 < p < 1.1 for p in orders), orders
+
+
+@pytest.mark.parametrize("alpha", [-1 / 3, -0.2, -0.1, -0.05, 0.0])
+def test_hht_spectral_radius_at_large_omega_dt(alpha):
+    scheme = Scheme.hht(alpha)
+    expected = (1 + alpha) / (1 - alpha)
+    # the two principal roots coalesce at infinity, so eig is accurate to ~sqrt(1/(omega dt))
+    assert scheme.spectral_radius(1e8) == pytest.approx(expected, abs=1e-3)
+    if alpha == 0.0:
+        return  # average acceleration: |lambda| = 1, nothing to decay
+    # and the stepper itself: free vibration of a very stiff SDOF decays by rho per step
+    dt = 1.0
+    w = 1e4
+    integ = Integrator(sp.eye(1), sp.csr_matrix((1, 1)), sp.csr_matrix([[w * w]]), dt, scheme, q0=[1.0])
+    amps = []
+    for _ in range(300):
+        integ.step()
+        amps.append(np.hypot(integ.q[0], integ.a[0] / w**2))
+    # at omega dt -> infinity the roots coalesce (defective): amplitude ~ n^p rho^n; fit p and rho
+    n = np.arange(1, 301)[100:]
+    basis = np.stack([np.ones_like(n, dtype=float), np.log(n), n], axis=1)
+    coef = np.linalg.lstsq(basis, np.log(np.array(amps[100:])), rcond=None)[0]
+    assert math.exp(coef[2]) == pytest.approx(expected, rel=2e-3)
+
+
+def test_amplification_matrix_matches_the_stepper():
+    """The analytic amplification matrix and Integrator.step are the same algorithm."""
+    scheme = Scheme.hht(-0.2)
+    w, xi, dt = 3.0, 0.1, 0.4
+    A = scheme.amplification_matrix(w * dt, xi)
+    for j in range(3):
+        e = np.eye(3)[j]
+        integ = Integrator(sp.eye(1), sp.csr_matrix([[2 * xi * w]]), sp.csr_matrix([[w * w]]), dt, scheme,
+                           q0=[e[0]], v0=[e[1] / dt])
+        integ.a = np.array([e[2] / dt**2])
+        integ.step()
+        got = np.array([integ.q[0], integ.v[0] * dt, integ.a[0] * dt**2])
+        assert np.allclose(got, A[:, j], rtol=1e-12, atol=1e-12)
+
+
+def test_hht_unconditionally_stable_over_omega_dt():
+    for alpha in (-1 / 3, -0.1):
+        rho = [Scheme.hht(alpha).spectral_radius(x) for x in np.logspace(-2, 4, 60)]
+        assert max(rho) <= 1 + 1e-12
+
+
+def _string_system(n=40):
+    """Fixed-fixed string of masses and springs (undamped, multi-DOF)."""
+    K = sp.diags([np.full(n, 2.0), np.full(n - 1, -1.0), np.full(n - 1, -1.0)], [0, 1, -1]) * 1e4
+    M = sp.eye(n) * 0.5
+    return M.tocsr(), sp.csr_matrix((n, n)), K.tocsr()
+
+
+def test_average_acceleration_conserves_energy():
+    M, C, K = _string_system()
+    rng = np.random.default_rng(1)
+    q0 = rng.standard_normal(M.shape[0]) * 1e-3
+    integ = Integrator(M, C, K, 2e-3, Scheme.newmark(), q0=q0)
+    energy = lambda: 0.5 * integ.v @ (M @ integ.v) + 0.5 * integ.q @ (K @ integ.q)
+    e0 = energy()
+    for _ in range(2000):
+        integ.step()
+    assert energy() == pytest.approx(e0, rel=1e-10)
+    # HHT dissipates the same motion
+    hht = Integrator(M, C, K, 2e-3, Scheme.hht(-0.1), q0=q0)
+    for _ in range(2000):
+        hht.step()
+    e_hht = 0.5 * hht.v @ (M @ hht.v) + 0.5 * hht.q @ (K @ hht.q)
+    assert e_hht < 0.99 * e0
+
+
+def test_time_is_counted_not_summed():
+    M, C, K = _string_system(5)
+    integ = Integrator(M, C, K, 1e-3, Scheme.hht())
+    for _ in range(10000):
+        integ.step()
+    assert integ.t == 10.0
+    integ.set_dt(5e-4)
+    for _ in range(3):
+        integ.step()
+    assert integ.t == pytest.approx(10.0015, abs=1e-15)
+
+
+def test_bad_parameters_are_named():
+    with pytest.raises(ValidationError, match=r"alpha: must lie in \[-1/3, 0\]"):
+        Scheme.hht(-0.5)
+    with pytest.raises(ValidationError, match="scheme: must be 'hht' or 'newmark'"):
+        Scheme.from_name("euler")
+    M, C, K = _string_system(3)
+    with pytest.raises(ValidationError, match="dt: must be a positive"):
+        Integrator(M, C, K, -1e-3, Scheme.hht())
