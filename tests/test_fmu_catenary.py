@@ -1,0 +1,241 @@
+"""Catenary.fmu built for real: compliance, fmpy and libcosim against the in-process model.
+
+Speed: the built-in reference catenary with ``element_length = 0.5`` m (~0.4 s to
+build per instance) and a few hundred 1 ms steps.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from fmu_helpers import FmpyInstance, built_fmus, run_isolated, run_libcosim  # noqa: F401
+
+from pantocat.catenary import CatenaryModel, load_description
+
+pytestmark = pytest.mark.fmu
+
+H = 1e-3
+EL = 0.5
+X0 = 100.0
+SPEED = 80.0
+PROBES = (110.0, 137.5, 165.0, 192.5)
+OUTS = ("z_wire", "v_wire", "x_contact", "probe_z[1]", "probe_z[3]", "probe_v[2]", "uplift_max")
+START = {"element_length": EL, "x0": X0, "speed": SPEED,
+         **{f"probe_x[{i + 1}]": p for i, p in enumerate(PROBES)}}
+
+
+def force(i):
+    """Contact force applied at step i (mean 169 N plus a ripple)."""
+    return 169.0 + 40.0 * np.sin(2 * np.pi * 7 * (i + 1) * H)
+
+
+@pytest.fixture(scope="module")
+def model():
+    return CatenaryModel(load_description(""), element_length=EL)
+
+
+def reference(model, n, scheme="hht", alpha=-0.1):
+    sim = model.dynamics(H, scheme=scheme, alpha=alpha)
+    sup = model.analysis_supports()
+    up = 0.0
+    rows = []
+    for i in range(n):
+        x = X0 + SPEED * (i + 1) * H
+        sim.step([x], [force(i)])
+        up = max(up, float(np.max(sim.support_uplift()[sup])))
+        z = sim.wire_height(np.array([x, *PROBES]))
+        v = sim.wire_velocity(np.array([x, *PROBES]))
+        rows.append((z[0], v[0], x, z[1], z[3], v[2], up))
+    return np.array(rows)
+
+
+@pytest.fixture(scope="module")
+def fmu(built_fmus):
+    return built_fmus["Catenary"]
+
+
+def test_validates(fmu):
+    from fmpy.validation import validate_fmu
+
+    assert validate_fmu(str(fmu)) == []
+
+
+def test_interface_matches_contract(fmu):
+    from fmpy import read_model_description
+
+    md = read_model_description(str(fmu))
+    v = {x.name: x for x in md.modelVariables}
+    assert v["config"].type == "String" and v["config"].start == ""
+    assert v["scheme"].type == "String" and v["scheme"].start == "hht"
+    assert float(v["speed"].start) == pytest.approx(320 / 3.6) and v["speed"].unit == "m/s"
+    assert float(v["alpha"].start) == -0.1
+    assert float(v["alpha"].min) == pytest.approx(-1 / 3) and float(v["alpha"].max) == 0.0
+    assert float(v["element_length"].start) == 0.25 and v["element_length"].unit == "m"
+    for i in range(1, 5):
+        assert v[f"probe_x[{i}]"].causality == "parameter" and v[f"probe_x[{i}]"].unit == "m"
+        assert v[f"probe_z[{i}]"].causality == "output" and v[f"probe_z[{i}]"].unit == "m"
+        assert v[f"probe_v[{i}]"].unit == "m/s"
+    assert v["F_contact"].causality == "input" and v["F_contact"].unit == "N"
+    for name, unit in (("z_wire", "m"), ("v_wire", "m/s"), ("x_contact", "m"), ("uplift_max", "m")):
+        assert v[name].causality == "output" and v[name].unit == unit
+
+
+def test_outputs_are_the_static_state_before_the_first_step(fmu, model):
+    with FmpyInstance(fmu, start_values=START) as inst:
+        z, v, x, pz1, up = inst.get("z_wire", "v_wire", "x_contact", "probe_z[1]", "uplift_max")
+    assert x == X0 and v == 0.0 and up == 0.0
+    assert z == pytest.approx(float(model.static_height(X0)), abs=1e-12)
+    assert pz1 == pytest.approx(float(model.static_height(PROBES[0])), abs=1e-12)
+
+
+def test_fmpy_matches_in_process_model(fmu, model):
+    n = 250
+    ref = reference(model, n)
+    rows = []
+    with FmpyInstance(fmu, start_values=START) as inst:
+        for i in range(n):
+            inst.set(F_contact=force(i))
+            assert inst.step(H) == 0
+            rows.append(inst.get(*OUTS))
+    rows = np.array(rows)
+    np.testing.assert_allclose(rows, ref, rtol=1e-10, atol=1e-13)
+    assert rows[-1, 6] > 0  # some uplift at the analysed supports
+
+
+def test_newmark_scheme_is_used(fmu, model):
+    n = 60
+    ref = reference(model, n, scheme="newmark")
+    with FmpyInstance(fmu, start_values={**START, "scheme": "newmark"}) as inst:
+        for i in range(n):
+            inst.set(F_contact=force(i))
+            assert inst.step(H) == 0
+        got = inst.get(*OUTS)
+    np.testing.assert_allclose(got, ref[-1], rtol=1e-10, atol=1e-13)
+
+
+def test_libcosim_matches_in_process_model(fmu, model):
+    n = 150
+    res = run_libcosim(fmu, start_values=START, inputs_per_step=lambda i: {"F_contact": force(i)},
+                       n_steps=n, h=H, outputs=OUTS)
+    assert res["ok"], res["status"]
+    np.testing.assert_allclose(np.array(res["values"]), reference(model, n), rtol=1e-9, atol=1e-12)
+
+
+def test_state_round_trip_after_100_steps_is_bitwise(fmu):
+    def run(inst, i0, n):
+        out = []
+        for i in range(i0, i0 + n):
+            inst.set(F_contact=force(i))
+            assert inst.step(H) == 0
+            out.append(inst.get(*OUTS))
+        return out
+
+    with FmpyInstance(fmu, start_values=START) as a, \
+            FmpyInstance(fmu, instance_name="b", start_values=START) as b:
+        run(a, 0, 100)
+        s = a.fmu.getFMUstate()
+        blob = a.fmu.serializeFMUstate(s)
+        t100 = a.t
+        first = run(a, 100, 40)
+        a.fmu.setFMUstate(s)
+        a.t = t100
+        again = run(a, 100, 40)
+        a.fmu.freeFMUstate(s)
+        s2 = b.fmu.deSerializeFMUstate(blob)
+        b.fmu.setFMUstate(s2)
+        b.fmu.freeFMUstate(s2)
+        b.t = t100
+        other = run(b, 100, 40)
+    assert first == again == other
+
+
+def test_variable_step_size_is_followed(fmu, model):
+    with FmpyInstance(fmu, start_values=START) as inst:
+        inst.set(F_contact=169.0)
+        assert inst.step(1e-3) == 0
+        assert inst.step(2e-3) == 0
+        x, = inst.get("x_contact")
+    assert x == pytest.approx(X0 + SPEED * 3e-3, rel=1e-14)
+
+
+@pytest.mark.parametrize("values, expect", [
+    ({"alpha": 0.5}, ["alpha", "0.5", "[-0.333333, 0]"]),
+    ({"element_length": -1.0}, ["element_length", "-1"]),
+    ({"scheme": "foo"}, ["scheme", "'foo'", "'hht'", "'newmark'"]),
+    ({"config": "/nonexistent.toml"}, ["config", "/nonexistent.toml", "not found"]),
+    ({"x0": 1e4}, ["x0", "outside the modelled line"]),
+])
+def test_bad_parameter_is_error_status_with_message_no_crash(fmu, values, expect):
+    r = run_isolated(fmu, start_values={"element_length": EL, **values}, n_steps=2)
+    assert r["returncode"] == 0, r["stderr"]
+    st = r["statuses"]
+    assert st["exitInitializationMode"] == 0
+    assert st["doStep[0]"] == 2 and st["doStep[1]"] == 2  # fmi2Discard
+    assert st["terminate"] == 0 and st["freeInstance"] == 0
+    errors = [line for line in r["log"] if line.startswith("[ERROR]")]
+    assert any(all(e in line for e in expect) for line in errors), errors
+
+
+def test_leaving_the_line_discards_with_message(fmu):
+    r = run_isolated(fmu, start_values={"element_length": EL, "x0": 549.0, "speed": 100.0},
+                     n_steps=15)
+    assert r["returncode"] == 0, r["stderr"]
+    st = r["statuses"]
+    assert st["doStep[0]"] == 0 and st["doStep[14]"] == 2
+    assert any("left the modelled line" in line for line in r["log"]), r["log"]
+
+
+def test_stop_time_beyond_the_line_is_rejected_at_initialization(fmu):
+    r = run_isolated(fmu, start_values={"element_length": EL, "x0": 500.0}, n_steps=1,
+                     stop_time=10.0)
+    assert r["returncode"] == 0
+    assert r["statuses"]["doStep[0]"] == 2
+    assert any("speed" in line and "stop time" in line for line in r["log"]), r["log"]
+
+
+def test_coupled_with_pantograph_libcosim_matches_fmpy(built_fmus):
+    """The contract's coupling, run by libcosim and by a hand-written fmpy Jacobi loop."""
+    from libcosimpy.CosimExecution import CosimExecution
+    from libcosimpy.CosimLogging import CosimLogLevel, log_output_level
+    from libcosimpy.CosimObserver import CosimObserver
+    from libcosimpy.CosimSlave import CosimLocalSlave
+
+    n = 100
+    log_output_level(CosimLogLevel.ERROR)
+    ex = CosimExecution.from_step_size(int(H * 1e9))
+    ic = ex.add_local_slave(CosimLocalSlave(fmu_path=str(built_fmus["Catenary"]), instance_name="cat"))
+    ip = ex.add_local_slave(CosimLocalSlave(fmu_path=str(built_fmus["Pantograph"]), instance_name="pan"))
+    rc = {v.name.decode(): v.reference for v in ex.slave_variables(ic)}
+    rp = {v.name.decode(): v.reference for v in ex.slave_variables(ip)}
+    for name, value in START.items():
+        ex.real_initial_value(ic, rc[name], value)
+    ex.connect_real_variables(ic, rc["z_wire"], ip, rp["z_wire"])
+    ex.connect_real_variables(ic, rc["v_wire"], ip, rp["v_wire"])
+    ex.connect_real_variables(ip, rp["F_contact"], ic, rc["F_contact"])
+    obs = CosimObserver.create_last_value()
+    ex.add_observer(obs)
+    lc = []
+    for _ in range(n):
+        assert ex.step(1)
+        lc.append(obs.last_real_values(ip, [rp["F_contact"]])[0])
+
+    # libcosim does not pass connected values during initialization: the pantograph
+    # starts in equilibrium against its z_wire start value (0), and the catenary's
+    # z_wire (static height at x0, here != 0) reaches it before the first step.
+    with FmpyInstance(built_fmus["Catenary"], instance_name="c", start_values=START) as cat:
+        z0, v0 = cat.get("z_wire", "v_wire")
+        assert abs(z0) > 1e-3
+        with FmpyInstance(built_fmus["Pantograph"], instance_name="p") as pan:
+            mine = []
+            F, = pan.get("F_contact")
+            pan.set(z_wire=z0, v_wire=v0)
+            for _ in range(n):
+                cat.set(F_contact=F)
+                assert cat.step(H) == 0 and pan.step(H) == 0  # Jacobi: both from step-start values
+                z, v = cat.get("z_wire", "v_wire")
+                F, = pan.get("F_contact")
+                pan.set(z_wire=z, v_wire=v)
+                mine.append(F)
+    np.testing.assert_allclose(lc, mine, rtol=1e-9, atol=1e-9)
+    assert 50.0 < np.mean(mine) < 300.0

@@ -1,0 +1,141 @@
+"""Pantograph.fmu built for real: compliance, fmpy and libcosim against the in-process model."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from fmu_helpers import FmpyInstance, built_fmus, run_isolated, run_libcosim  # noqa: F401
+
+from pantocat.pantograph import PantographModel, PantographParams
+
+pytestmark = pytest.mark.fmu
+
+H = 1e-3
+Z0 = 0.012
+
+
+def wire(i):
+    """Wire height/velocity input applied before step i (a 4 Hz oscillation)."""
+    t = (i + 1) * H
+    return 0.02 * np.sin(2 * np.pi * 4 * t), 0.02 * 2 * np.pi * 4 * np.cos(2 * np.pi * 4 * t)
+
+
+def reference(n, dc=0.0):
+    m = PantographModel(PantographParams.en50318(), kc=50e3, dc=dc)
+    m.initialize(Z0)
+    rows = []
+    for i in range(n):
+        zw, vw = wire(i)
+        m.step(H, zw, vw)
+        rows.append((m.F_contact, m.z_head, m.v_head))
+    return np.array(rows), m.n_loss
+
+
+@pytest.fixture(scope="module")
+def fmu(built_fmus):
+    return built_fmus["Pantograph"]
+
+
+def test_validates(fmu):
+    from fmpy.validation import validate_fmu
+
+    assert validate_fmu(str(fmu)) == []
+
+
+def test_interface_matches_contract(fmu):
+    from fmpy import read_model_description
+
+    md = read_model_description(str(fmu))
+    v = {x.name: x for x in md.modelVariables}
+    for name in ("m1", "m2", "m3", "k1", "k2", "k3", "d1", "d2", "d3", "F0", "kc", "dc"):
+        assert v[name].causality == "parameter" and v[name].variability == "fixed"
+    assert [v[n].unit for n in ("m1", "k1", "d1", "F0", "kc", "dc")] == \
+        ["kg", "N/m", "N.s/m", "N", "N/m", "N.s/m"]
+    assert v["z_wire"].causality == v["v_wire"].causality == "input"
+    assert (v["z_wire"].unit, v["v_wire"].unit) == ("m", "m/s")
+    for name, unit in (("F_contact", "N"), ("z_head", "m"), ("v_head", "m/s")):
+        assert v[name].causality == "output" and v[name].unit == unit
+    assert v["n_loss"].type == "Integer"
+    ref = PantographParams.en50318()
+    assert [float(v[f"m{i}"].start) for i in (1, 2, 3)] == list(ref.m)
+    assert float(v["kc"].start) == 50e3 and float(v["F0"].start) == ref.F0
+
+
+def test_static_equilibrium_against_initial_wire_height(fmu):
+    with FmpyInstance(fmu, init_inputs={"z_wire": Z0}) as inst:
+        F, zh, vh = inst.get("F_contact", "z_head", "v_head")
+    assert F == pytest.approx(169.0, rel=1e-12)
+    assert zh == pytest.approx(Z0 + 169.0 / 50e3, rel=1e-12)
+    assert vh == 0.0
+
+
+def test_fmpy_matches_in_process_model(fmu):
+    n = 300
+    ref, n_loss = reference(n, dc=5.0)
+    rows = []
+    with FmpyInstance(fmu, start_values={"dc": 5.0}, init_inputs={"z_wire": Z0}) as inst:
+        for i in range(n):
+            zw, vw = wire(i)
+            inst.set(z_wire=zw, v_wire=vw)
+            assert inst.step(H) == 0
+            rows.append(inst.get("F_contact", "z_head", "v_head"))
+        assert inst.get("n_loss") == [n_loss]
+    np.testing.assert_array_equal(np.array(rows), ref)
+
+
+def test_libcosim_matches_in_process_model(fmu):
+    n = 200
+
+    def inputs(i):
+        zw, vw = wire(i)
+        return {"z_wire": zw, "v_wire": vw}
+
+    res = run_libcosim(fmu, start_values={"z_wire": Z0}, inputs_per_step=inputs, n_steps=n, h=H,
+                       outputs=("F_contact", "z_head", "v_head"))
+    assert res["ok"], res["status"]
+    ref, _ = reference(n)
+    np.testing.assert_allclose(np.array(res["values"]), ref, rtol=1e-12, atol=1e-12)
+
+
+def test_state_round_trip_after_100_steps_is_bitwise(fmu):
+    def run(inst, i0, n):
+        out = []
+        for i in range(i0, i0 + n):
+            zw, vw = wire(i)
+            inst.set(z_wire=zw, v_wire=vw)
+            assert inst.step(H) == 0
+            out.append(inst.get("F_contact", "z_head", "v_head", "n_loss"))
+        return out
+
+    with FmpyInstance(fmu, init_inputs={"z_wire": Z0}) as a, \
+            FmpyInstance(fmu, instance_name="b", init_inputs={"z_wire": Z0}) as b:
+        run(a, 0, 100)
+        s = a.fmu.getFMUstate()
+        blob = a.fmu.serializeFMUstate(s)
+        t100 = a.t
+        first = run(a, 100, 50)
+        a.fmu.setFMUstate(s)
+        a.t = t100
+        again = run(a, 100, 50)
+        a.fmu.freeFMUstate(s)
+        s2 = b.fmu.deSerializeFMUstate(blob)
+        b.fmu.setFMUstate(s2)
+        b.fmu.freeFMUstate(s2)
+        b.t = t100
+        other = run(b, 100, 50)
+    assert first == again == other
+
+
+@pytest.mark.parametrize("name, value, expect", [
+    ("kc", -1.0, "kc"),
+    ("m1", 0.0, "m1"),
+    ("d3", -2.0, "d3"),
+    ("F0", 0.0, "F0"),
+])
+def test_bad_parameter_is_error_status_with_message_no_crash(fmu, name, value, expect):
+    r = run_isolated(fmu, start_values={name: value}, n_steps=2)
+    assert r["returncode"] == 0, r["stderr"]
+    assert r["statuses"]["doStep[0]"] == 2 and r["statuses"]["doStep[1]"] == 2
+    assert r["statuses"]["terminate"] == 0 and r["statuses"]["freeInstance"] == 0
+    assert any(line.startswith("[ERROR]") and expect in line for line in r["log"]), r["log"]
