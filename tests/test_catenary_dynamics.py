@@ -1,0 +1,101 @@
+"""Dynamics about the static state: moving loads, slack droppers, state round trip."""
+
+import math
+
+import numpy as np
+import pytest
+
+from pantocat.catenary import CatenaryModel, reference_description
+
+
+def test_slow_moving_constant_force_reproduces_static_deflection_line(short_reference_model):
+    m = short_reference_model
+    dt, F, x0, v = 0.01, 169.0, 60.0, 1.0
+    sim = m.dynamics(dt, scheme="hht", alpha=-0.1)
+    n_ramp = 300  # smooth ramp at x0, then hold: no transient to speak of
+    for i in range(n_ramp):
+        sim.step([x0], [F * 0.5 * (1 - math.cos(math.pi * (i + 1) / n_ramp))])
+    for _ in range(200):
+        sim.step([x0], [F])
+    dyn, stat = [], []
+    for i in range(1, 5001):
+        x = x0 + v * i * dt
+        sim.step([x], [F])
+        if i % 125 == 0:
+            dyn.append(float(sim.wire_displacement(x)))
+            stat.append(float(m.interpolate(m.static_response([x], [F]), x)))
+    dyn, stat = np.array(dyn), np.array(stat)
+    assert stat.max() > 0.03  # a real deflection line over a span
+    assert np.max(np.abs(dyn - stat)) < 0.01 * stat.max()
+    # the line varies along the span (stiffer near supports)
+    assert stat.max() - stat.min() > 0.3 * stat.max()
+
+
+def test_no_dropper_force_is_ever_negative_and_slack_is_exact(short_reference_model):
+    m = short_reference_model
+    sim = m.dynamics(1e-3)
+    v, F = 80.0, 600.0  # a strong uplift force runs over 2 spans
+    n_slack_steps = 0
+    for i in range(1, int(110 / v / 1e-3)):
+        x = 55.0 + v * i * 1e-3
+        sim.step([x], [F])
+        T = sim.dropper_tension()
+        assert T.min() >= -1e-9
+        links = sim.links
+        w = links.T0 + links.k * links.elongation(sim.integ.q)  # would-be tension at t_{n+1}
+        # complementarity converged to round-off: z = max(0, -w)
+        assert np.allclose(links.z, np.maximum(0.0, -w), atol=1e-8 * links.T0.max())
+        n_slack_steps += bool((T == 0).any())
+    assert n_slack_steps > 100  # droppers near the force do slacken
+
+
+def test_uplift_and_outputs_include_static_geometry(short_reference_model):
+    m = short_reference_model
+    sim = m.dynamics(1e-3)
+    x = 2 * 55.0 + 20.0
+    assert float(sim.wire_height(x)) == pytest.approx(float(m.static_height(x)), abs=1e-15)
+    p = m.point(x)
+    assert sim.height_at(p) == pytest.approx(float(m.static_height(x)), abs=1e-12)
+    for _ in range(50):
+        sim.step_point(p, 150.0)
+    assert sim.height_at(p) == pytest.approx(float(sim.wire_height(x)), abs=1e-12)
+    assert sim.velocity_at(p) == pytest.approx(float(sim.wire_velocity(x)), abs=1e-12)
+    assert sim.support_uplift().shape == (5,)
+
+
+def test_state_round_trip_is_bitwise(short_reference_model):
+    m = short_reference_model
+    sim = m.dynamics(1e-3)
+    for i in range(100):
+        sim.step([60.0 + 0.08 * i], [400.0])
+    st = sim.get_state()
+    out1 = []
+    for i in range(100):
+        sim.step([68.0 + 0.08 * i], [400.0])
+        out1.append(float(sim.wire_height(68.0 + 0.08 * i)))
+    sim.set_state(st)
+    out2 = []
+    for i in range(100):
+        sim.step([68.0 + 0.08 * i], [400.0])
+        out2.append(float(sim.wire_height(68.0 + 0.08 * i)))
+    assert out1 == out2
+
+
+def test_energy_of_undamped_catenary_is_conserved_by_newmark():
+    """Average acceleration on the full FE catenary (no damping, droppers taut)."""
+    from pantocat.catenary import reference_data, parse_description
+
+    data = reference_data()
+    data["layout"]["n_spans"] = 2
+    data["damping"] = {"alpha": 0.0, "beta": 0.0}
+    m = CatenaryModel(parse_description(data), element_length=0.5)
+    sim = m.dynamics(1e-3, scheme="newmark")
+    for i in range(50):
+        sim.step([50.0], [100.0 * math.sin(math.pi * (i + 1) / 50)])  # a pulse ending at 0, then free
+    I = sim.integ
+    energy = lambda: 0.5 * I.v @ (m.M @ I.v) + 0.5 * I.q @ (m.K @ I.q)
+    e0 = energy()
+    for _ in range(500):
+        sim.step()
+    assert sim.links.total_iterations == 0
+    assert energy() == pytest.approx(e0, rel=1e-9)
