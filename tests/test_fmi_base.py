@@ -104,6 +104,13 @@ def test_bad_string_parameter_names_the_choices(toy_fmu):
     assert any("mode" in e and "'euler'" in e and "'rk4'" in e for e in r["log"]), r["log"]
 
 
+def test_percent_in_a_logged_value_does_not_crash_the_host(toy_fmu):
+    # pythonfmu passes log messages as printf formats: unescaped, this segfaults fmpy
+    r = run_isolated(toy_fmu, start_values={"mode": "100%d%s%n"}, n_steps=1)
+    assert r["returncode"] == 0, r["stderr"]
+    assert any("'100%d%s%n'" in e for e in r["log"]), r["log"]
+
+
 def test_exception_in_step_is_discard_and_host_survives(toy_fmu):
     r = run_isolated(toy_fmu, start_values={"mode": "boom"}, n_steps=3)
     assert r["returncode"] == 0, r["stderr"]

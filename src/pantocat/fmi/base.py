@@ -46,6 +46,9 @@ any exception escapes a callback              **fmi2Fatal**; after a fatal
                                               instance segfaults the host
 ``self.log(msg, Fmi2Status.error)``           message reaches the host logger
                                               (when logging is on); status unchanged
+a ``%`` in a logged message                   used as printf format by the host's
+                                              logger: garbage or segfault (fmpy);
+                                              ``PantocatSlave.log`` doubles it
 ============================================  ==================================
 
 So pythonfmu cannot return fmi2Error at all, and an escaping exception is
@@ -543,6 +546,16 @@ class PantocatSlave(Fmi2Slave):
 
     def validate(self, problems) -> None:  # pragma: no cover - default: nothing
         """Cross-parameter checks of the adapter (hook)."""
+
+    def log(self, msg, status=Fmi2Status.ok, category=None, debug=None):
+        """Queue a message for the host logger.
+
+        pythonfmu's C wrapper hands the message to the FMI logger as its *printf
+        format*, so a ``%`` in it (a user's file name, a parameter value) makes the
+        host read missing arguments: garbage or a segfault (measured with fmpy).
+        ``%`` is therefore doubled here; hosts print it as a single ``%``.
+        """
+        super().log(str(msg).replace("%", "%%"), status, category)
 
     # -------------------------------------------------------------- life cycle
     def _fail(self, reason: str) -> None:
