@@ -238,15 +238,18 @@ def test_bundle_guard_reports_a_foreign_pantocat():
     assert s2.do_step(0.0, 0.1) is False
 
 
-def test_bundled_fmu_matches_working_tree_hash(toy_fmu):
+def test_bundle_hash_describes_the_bundled_package(toy_fmu, tmp_path):
     from pantocat.fmi import package_source_hash
 
     info = _build.read_build_info(toy_fmu)
-    assert info["bundle_hash"] == package_source_hash()
     with zipfile.ZipFile(toy_fmu) as z:
         names = z.namelist()
+        z.extractall(tmp_path)
     assert "resources/pantocat/fmi/base.py" in names
     assert not any("__pycache__" in n for n in names)
+    assert info["bundle_hash"] == package_source_hash(tmp_path / "resources" / "pantocat")
+    entry = (tmp_path / "resources" / "pantocat_toy_entry.py").read_text()
+    assert info["bundle_hash"] in entry
 
 
 # ------------------------------------------------------------------ build staleness
