@@ -49,7 +49,7 @@ the static contact force on a wire at ``z_ref``.  ``D(0) = 1/(1/k1+...+1/kN+1/kc
 is the static stiffness seen by the wire.  (Taking eq. (2.16) literally,
 ``F_m = kc (A^{-1})_{31} F0 = F0 k_ch/(k1 + k_ch)`` with ``k_ch`` the series
 stiffness of k2..kN, kc: it assumes the roof spring unloaded with the whole
-chain at ``z = 0`` *before* the preload, so ~3.5 % of ``F0`` leaks into ``k1``
+chain at ``z = 0`` *before* the preload, so 3–3.5 % of ``F0`` leaks into ``k1``
 — inconsistent with ``F0`` being the static contact force, EN 50367.)
 In the velocity route the DC line is ``0 * inf`` (``V(0) = 0``, ``Z`` has a
 pole); it is replaced by its limit ``D(0) H(0)``.
@@ -66,7 +66,7 @@ digits of 16); the tests compare this module with a time-domain simulation of
   but every slope discontinuity of the profile (the parabolic presag has a
   kink ``8 s/L`` at each support) excites the contact mode
   ``f_c ≈ sqrt(kc/m_N)/(2 pi)`` (65–92 Hz at 1–2 MN/m), damped only by
-  ``zeta = d3/(2 sqrt(kc m3)) ≈ 0.5 %``.  Its amplitude ``v (8 s/L) sqrt(kc m3)``
+  ``zeta = d3/(2 sqrt(kc m3)) ≈ 0.6–0.9 %``.  Its amplitude ``v (8 s/L) sqrt(kc m3)``
   is of the order of kN, larger than ``F_m``: the *unfiltered* bilateral force
   swings through and below zero once per span (a unilateral pantograph would
   lose contact), while the 0–20 Hz force converges with ``kc``.  A force

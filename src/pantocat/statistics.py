@@ -1,0 +1,234 @@
+"""EN 50317 / EN 50318 contact-force statistics over an analysis section.
+
+Quantities (thesis §1 and §2.2.2): mean ``Fm``, standard deviation ``sigma``,
+extremes, the statistical extremes ``Fm ± 3 sigma``, the coefficient of
+variation ``sigma/Fm`` with the criterion ``sigma/Fm < 0.3`` (eq. (1.1)) and the
+contact criterion ``Fm - 3 sigma > 0`` (eq. (2.12)), the share of samples
+without contact and the largest wire uplift.
+
+Procedure (EN 50317 practice, as in the thesis):
+
+1. the *whole* record is low-pass filtered with a zero-phase Butterworth filter
+   (default 20 Hz, order 6 per pass, ``scipy.signal.sosfiltfilt``:
+   forward-backward, so the effective magnitude is ``|H|^2``, -6 dB at the
+   cut-off, no phase shift), *then* the analysis section is cut, so the
+   section is free of filter start/end transients as long as it lies a few
+   filter time constants (~0.1 s at 20 Hz) inside the record;
+2. ``Fm``, ``sigma`` (population standard deviation, ``ddof = 0``), max and min
+   are statistics of the *filtered* force in the section; the raw max/min are
+   reported too;
+3. the loss of contact is counted on the *unfiltered* force (a filtered force
+   smears short losses): share of section samples with ``F <= 0``.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import asdict, dataclass
+
+import numpy as np
+
+from .errors import Problems
+from .geometric_force import lowpass_filtfilt
+
+__all__ = ["ContactStatistics", "contact_statistics", "SIGMA_OVER_FM_LIMIT"]
+
+#: Limit of the coefficient of variation, eq. (1.1).
+SIGMA_OVER_FM_LIMIT = 0.3
+
+
+@dataclass
+class ContactStatistics:
+    """Result of :func:`contact_statistics` (forces in N, lengths in m)."""
+
+    Fm: float
+    sigma: float
+    max: float
+    min: float
+    raw_max: float
+    raw_min: float
+    Fm_plus_3sigma: float
+    Fm_minus_3sigma: float
+    sigma_over_Fm: float
+    criterion_sigma_ok: bool
+    criterion_3sigma_ok: bool
+    contact_loss_percent: float
+    max_uplift: float | None
+    n_samples: int
+    section: tuple[float, float]
+    filter: str
+
+    def to_dict(self) -> dict:
+        """Plain-Python dict (floats, ints, bools, str, None) ready for ``json.dumps``.
+
+        Non-finite floats (e.g. ``sigma_over_Fm`` for ``Fm = 0``) become ``None``
+        so the output is strict JSON.
+        """
+        out = {}
+        for key, val in asdict(self).items():
+            if isinstance(val, (bool, np.bool_)):
+                out[key] = bool(val)
+            elif isinstance(val, (int, np.integer)):
+                out[key] = int(val)
+            elif isinstance(val, (float, np.floating)):
+                out[key] = float(val) if math.isfinite(val) else None
+            elif isinstance(val, (tuple, list)):
+                out[key] = [float(v) for v in val]
+            else:
+                out[key] = val
+        return out
+
+
+def contact_statistics(
+    x,
+    F,
+    section=None,
+    fs: float | None = None,
+    t=None,
+    lowpass_hz: float | None = 20.0,
+    order: int = 6,
+    uplift=None,
+    min_samples: int = 10,
+) -> ContactStatistics:
+    """Contact-force statistics of a record over an analysis section.
+
+    Parameters
+    ----------
+    x : array_like
+        Pantograph position of each sample [m], strictly increasing.
+    F : array_like
+        Contact force [N] (unfiltered), same length as ``x``.
+    section : (float, float), optional
+        Analysis section ``(x_start, x_end)`` [m], inside ``[x[0], x[-1]]``;
+        default: the whole record.  Samples with ``x_start <= x <= x_end`` count.
+    fs : float, optional
+        Sampling frequency [Hz] of the record (uniform in time).
+    t : array_like, optional
+        Sample times [s] (uniform) instead of ``fs``.  One of ``fs``/``t`` is
+        needed when ``lowpass_hz`` is set.
+    lowpass_hz : float or None, optional
+        Cut-off of the zero-phase Butterworth low-pass [Hz] (default 20 Hz,
+        EN 50317/50318); None = statistics of the raw force.
+    order : int, optional
+        Butterworth order of one pass (default 6).
+    uplift : array_like, optional
+        Contact-wire uplift at each sample [m]; its maximum over the section is
+        reported as ``max_uplift``.
+    min_samples : int, optional
+        Minimum number of samples in the section (default 10).
+
+    Returns
+    -------
+    ContactStatistics
+        See the module docstring; ``criterion_sigma_ok`` is eq. (1.1)
+        ``sigma/Fm < 0.3`` (False for ``Fm <= 0``), ``criterion_3sigma_ok`` is
+        eq. (2.12) ``Fm - 3 sigma > 0``.
+
+    Raises
+    ------
+    ValidationError
+        Listing every bad input (field name and allowed range).
+    """
+    p = Problems("contact_statistics")
+    x = np.asarray(x, dtype=float)
+    F = np.asarray(F, dtype=float)
+    if x.ndim != 1 or x.size < 2:
+        p.add("x", f"must be a 1-D array of at least 2 positions in m, got shape {x.shape}")
+    if F.shape != x.shape:
+        p.add("F", f"must have the shape of x {x.shape}, got {F.shape}")
+    if not np.all(np.isfinite(F)):
+        p.add("F", "must be finite")
+    if x.ndim == 1 and x.size >= 2:
+        if not np.all(np.isfinite(x)):
+            p.add("x", "must be finite")
+        elif not np.all(np.diff(x) > 0):
+            p.add("x", "must be strictly increasing (pantograph position)")
+    p.raise_if_any()
+
+    # sampling frequency
+    if t is not None:
+        t = np.asarray(t, dtype=float)
+        if t.shape != x.shape:
+            p.add("t", f"must have the shape of x {x.shape}, got {t.shape}")
+        else:
+            dts = np.diff(t)
+            dt = float(np.mean(dts))
+            if not (np.isfinite(dt) and dt > 0 and np.allclose(dts, dt, rtol=1e-6, atol=0.0)):
+                p.add("t", "must be uniformly spaced and increasing (relative tolerance 1e-6)")
+            elif fs is not None and not np.isclose(float(fs), 1.0 / dt, rtol=1e-6):
+                p.add("fs", f"contradicts t: fs = {fs!r} Hz but 1/dt = {1.0 / dt:g} Hz")
+            else:
+                fs = 1.0 / dt
+    if fs is not None:
+        try:
+            fs = float(fs)
+        except (TypeError, ValueError):
+            fs = float("nan")
+        if not (math.isfinite(fs) and fs > 0):
+            p.add("fs", f"sampling frequency must be finite and > 0 Hz, got {fs!r}")
+    if lowpass_hz is not None:
+        if fs is None and t is None:
+            p.add("fs", "a sampling frequency (fs or t) is needed for the low-pass filter (or lowpass_hz=None)")
+        elif fs is not None and math.isfinite(fs) and fs > 0:
+            if not (math.isfinite(lowpass_hz) and 0 < lowpass_hz < fs / 2):
+                p.add("lowpass_hz", f"must be in (0, fs/2) = (0, {fs / 2:g}) Hz, got {lowpass_hz!r}")
+        if not (isinstance(order, (int, np.integer)) and 1 <= order <= 20):
+            p.add("order", f"must be an integer in [1, 20], got {order!r}")
+        elif x.size <= 3 * (2 * ((int(order) + 1) // 2) + 1):
+            p.add("F", f"record too short for the order-{order} zero-phase filter: "
+                       f"needs > {3 * (2 * ((int(order) + 1) // 2) + 1)} samples, got {x.size}")
+
+    # section
+    if section is None:
+        xs, xe = float(x[0]), float(x[-1])
+    else:
+        try:
+            xs, xe = (float(v) for v in section)
+        except (TypeError, ValueError):
+            p.add("section", f"must be a pair (x_start, x_end) in m, got {section!r}")
+            p.raise_if_any()
+        if not (xs < xe):
+            p.add("section", f"x_start must be < x_end, got ({xs:g}, {xe:g}) m")
+        if xs < x[0] or xe > x[-1]:
+            p.add("section", f"must lie inside the record [{x[0]:g}, {x[-1]:g}] m, got ({xs:g}, {xe:g}) m")
+    mask = (x >= xs) & (x <= xe)
+    n = int(mask.sum())
+    if n < min_samples:
+        p.add("section", f"contains {n} samples, needs at least min_samples = {min_samples}")
+    if uplift is not None:
+        uplift = np.asarray(uplift, dtype=float)
+        if uplift.shape != x.shape:
+            p.add("uplift", f"must have the shape of x {x.shape}, got {uplift.shape}")
+    p.raise_if_any()
+
+    if lowpass_hz is None:
+        Ff = F
+        desc = "none (raw force)"
+    else:
+        Ff = lowpass_filtfilt(F, fs, float(lowpass_hz), int(order))  # whole record, then cut
+        desc = (f"Butterworth low-pass {float(lowpass_hz):g} Hz, order {int(order)} per pass, zero-phase "
+                f"(scipy.signal.sosfiltfilt, |H|^2: -6 dB at cut-off), whole record at fs = {fs:g} Hz "
+                f"before cutting the section")
+    fsec = Ff[mask]
+    raw = F[mask]
+    Fm = float(np.mean(fsec))
+    sigma = float(np.std(fsec))
+    ratio = sigma / Fm if Fm != 0 else math.inf
+    return ContactStatistics(
+        Fm=Fm,
+        sigma=sigma,
+        max=float(np.max(fsec)),
+        min=float(np.min(fsec)),
+        raw_max=float(np.max(raw)),
+        raw_min=float(np.min(raw)),
+        Fm_plus_3sigma=Fm + 3 * sigma,
+        Fm_minus_3sigma=Fm - 3 * sigma,
+        sigma_over_Fm=float(ratio),
+        criterion_sigma_ok=bool(Fm > 0 and ratio < SIGMA_OVER_FM_LIMIT),
+        criterion_3sigma_ok=bool(Fm - 3 * sigma > 0),
+        contact_loss_percent=float(100.0 * np.mean(raw <= 0.0)),
+        max_uplift=None if uplift is None else float(np.max(uplift[mask])),
+        n_samples=n,
+        section=(xs, xe),
+        filter=desc,
+    )
