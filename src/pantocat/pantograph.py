@@ -41,7 +41,7 @@ preload of the chain springs, ``e_1 F0`` the external uplift force.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 import scipy.linalg
@@ -452,6 +452,12 @@ class PantographModel:
     def set_state(self, state: dict) -> None:
         """Restore a snapshot from :meth:`get_state` (arrays are copied, the dict can be reused)."""
         p = Problems("PantographModel.set_state")
+        for key in ("z_wire", "v_wire"):
+            try:
+                if not np.isfinite(float(state[key])):
+                    p.add(key, "must be a finite number")
+            except (KeyError, TypeError, ValueError):
+                p.add(key, "missing or not a number (use a dict from get_state())")
         for key in ("z", "v", "g"):
             a = np.asarray(state.get(key, []), dtype=float)
             if a.shape != (self._n,):
