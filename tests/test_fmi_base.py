@@ -266,3 +266,21 @@ def test_build_skips_up_to_date_and_rebuilds_on_change(tmp_path):
     assert third.stat().st_mtime_ns != m1  # rebuilt
     assert not list((tmp_path / "out").glob(".*.tmp"))
     assert os.path.getsize(third) > 0
+
+
+def test_fmi2_reset_starts_over(toy_fmu):
+    with FmpyInstance(toy_fmu) as inst:
+        inst.set(u=1.0)
+        for _ in range(5):
+            assert inst.step(0.01) == 0
+        inst.fmu.reset()  # pythonfmu re-creates the slave object
+        assert inst.get("y", "n", "gain") == [0.0, 0, 2.0]
+        inst.fmu.setupExperiment(startTime=0.0)
+        inst.set(gain=4.0)
+        inst.fmu.enterInitializationMode()
+        inst.fmu.exitInitializationMode()
+        inst.t = 0.0
+        inst.set(u=1.0)
+        for _ in range(5):
+            assert inst.step(0.01) == 0
+        assert inst.get("n") == [5]

@@ -660,9 +660,8 @@ class PantocatSlave(Fmi2Slave):
     def terminate(self):
         pass
 
-    def reset(self):
-        self.log(f"{self.instance_name}: fmi2Reset is not supported; free and "
-                 "re-instantiate the FMU", Fmi2Status.error)
+    # fmi2Reset: pythonfmu 0.7.0's C wrapper re-creates the slave object (calls the
+    # class again), so no ``reset`` method is needed; measured to work with fmpy.
 
     # -------------------------------------------------------------- getters/setters
     def _last_good(self, vr: int, getter_name: str = "get_real") -> Any:
