@@ -120,3 +120,12 @@ def test_reference_file_is_valid_toml_with_sources():
     for key in ("span", "tension", "EA", "steady_arm_stiffness", "alpha"):
         line = next(l for l in text.splitlines() if l.strip().startswith(key))
         assert "#" in line, f"{key} has no source comment"
+
+
+def test_toml_writer_round_trips():
+    from pantocat.catenary import to_toml
+
+    data = reference_data()
+    data["name"] = 'quote " and backslash \\'
+    data["layout"]["n_spans"] = 7
+    assert parse_description(tomllib.loads(to_toml(data))) == parse_description(data)

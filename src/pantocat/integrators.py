@@ -45,8 +45,18 @@ from scipy.linalg import blas, lapack
 
 from .errors import SolverError, ValidationError
 
-_daxpy = blas.daxpy  # y += a x, in place
 _ddot = blas.ddot
+
+try:  # y += A x into a preallocated y (the public `A @ x` allocates; this is the hot loop)
+    from scipy.sparse._sparsetools import csr_matvec as _sparsetools_csr_matvec
+
+    def _csr_matvec(A, x, y):
+        _sparsetools_csr_matvec(A.shape[0], A.shape[1], A.indptr, A.indices, A.data, x, y)
+
+except ImportError:  # pragma: no cover - private SciPy API moved
+
+    def _csr_matvec(A, x, y):
+        y += A @ x
 
 
 @dataclass(frozen=True)
@@ -148,6 +158,14 @@ class BandedSPD:
             raise SolverError(f"banded solve failed (info={info})")
         return x
 
+    def solve_inplace(self, b: np.ndarray) -> None:
+        """b := A^{-1} b for a contiguous float64 vector b (no allocation)."""
+        x, info = lapack.dpbtrs(self._cb, b, lower=0, overwrite_b=1)
+        if info != 0:  # pragma: no cover
+            raise SolverError(f"banded solve failed (info={info})")
+        if x is not b and not np.shares_memory(x, b):  # pragma: no cover - LAPACK wrapper copied
+            b[:] = x
+
 
 class Integrator:
     """Newmark / HHT-alpha stepper with a constant, once-factorized iteration matrix.
@@ -179,11 +197,18 @@ class Integrator:
         self.nonlinear = nonlinear
         self.t0 = float(t0)
         self.steps = 0
-        self.q = np.zeros(n) if q0 is None else np.array(q0, dtype=float)
-        self.v = np.zeros(n) if v0 is None else np.array(v0, dtype=float)
+        # State rows q, v, a plus a work row (the right-hand side, then a_{n+1}); two buffers
+        # swapped every step, so one step is a few fused BLAS calls without temporaries.
+        self._X = np.zeros((4, n))
+        self._Y = np.zeros((4, n))
+        if q0 is not None:
+            self._X[0] = q0
+        if v0 is not None:
+            self._X[1] = v0
         # [K | C] stacked: one sparse product per step gives K w_q + C w_v
         self._KC = sp.hstack([self.K, self.C], format="csr")
-        self._w = np.zeros(2 * n)
+        self._KC.sort_indices()
+        self._w = np.zeros((2, n))
         self._f_prev_idx: tuple = ()  # sparse force of the previous step (index, value) pairs
         self._f_prev_val: tuple = ()
         self._dense_f_prev = None if f0 is None else np.array(f0, dtype=float)
@@ -198,7 +223,12 @@ class Integrator:
             r += f0
         if nonlinear is not None:
             r -= nonlinear.force(self.q)
-        self.a = BandedSPD(self.M, "mass matrix").solve(r) if np.any(r) else np.zeros(n)
+        self._X[2] = BandedSPD(self.M, "mass matrix").solve(r) if np.any(r) else 0.0
+
+    # state rows (views; assigning copies into the buffer)
+    q = property(lambda self: self._X[0], lambda self, v: self._X[0].__setitem__(slice(None), v))
+    v = property(lambda self: self._X[1], lambda self, v: self._X[1].__setitem__(slice(None), v))
+    a = property(lambda self: self._X[2], lambda self, v: self._X[2].__setitem__(slice(None), v))
 
     # -- set-up -----------------------------------------------------------------------------------
     def set_dt(self, dt: float) -> None:
@@ -217,6 +247,13 @@ class Integrator:
             self._t_at_dt = self.t
         self.steps_at_dt = 0
         self.dt = dt
+        c1, c2 = dt * dt * (0.5 - be), dt * (1.0 - ga)
+        #: q* = cq . (q, v, a), eq. (3.51)/(3.62)
+        self.cq = np.array([1.0, dt, c1])
+        # -w = -[(1+al) q* - al q ; (1+al) v* - al v] as combinations of (q, v, a)
+        self._Aw = -np.array([[1.0, (1.0 + al) * dt, (1.0 + al) * c1], [0.0, 1.0, (1.0 + al) * c2]])
+        # new state (q, v, a)_{n+1} from (q, v, a, a_{n+1}), eqs. (3.53)/(3.64)
+        self._Cn = np.array([[1.0, dt, c1, be * dt * dt], [0.0, 1.0, c2, ga * dt], [0.0, 0.0, 0.0, 1.0]])
         if self.nonlinear is not None:
             self.nonlinear.bind(self)
 
@@ -235,27 +272,21 @@ class Integrator:
 
         The force is given sparse (``f_idx``, ``f_val``: sequences of DOF indices and
         values, e.g. a point load spread by the Hermite functions of one element; repeated
-        indices add up) and/or dense (``f_dense``).  The vector work is done in place with BLAS ``daxpy`` (this loop is the hot path).
+        indices add up) and/or dense (``f_dense``).
+
+        This is the hot loop: the predictors, the HHT-weighted vectors and the
+        correctors are each one small dense product on the stacked state (q, v, a),
+        the right-hand side one sparse product with [K | C], then one banded solve.
         """
-        al, be, ga, dt = self.scheme.alpha, self.scheme.beta, self.scheme.gamma, self.dt
-        n = self.n
-        q, v, a = self.q, self.v, self.a
+        al = self.scheme.alpha
+        X = self._X
         w = self._w
-        wq, wv = w[:n], w[n:]
-        # predictors (3.51) / (3.62): q* = q + dq, v* = v + (1-gamma) dt a
-        dq = v * dt
-        _daxpy(a, dq, a=dt * dt * (0.5 - be))
-        q_new = q + dq
-        # w = [(1+al) q* - al q ; (1+al) v* - al v] = [q* + al dq ; v + (1+al)(1-gamma) dt a]
-        # (stored negated, so that rhs = [K | C] w needs no extra pass)
-        np.negative(q_new, out=wq)
-        if al:
-            _daxpy(dq, wq, a=-al)
-        np.negative(v, out=wv)
-        _daxpy(a, wv, a=-(1.0 + al) * dt * (1.0 - ga))
-        rhs = self._KC @ w
+        np.dot(self._Aw, X[:3], out=w)  # w = -[(1+al) q* - al q ; (1+al) v* - al v]
+        rhs = X[3]
+        rhs.fill(0.0)
+        _csr_matvec(self._KC, w.reshape(-1), rhs)  # rhs = -(K w_q + C w_v)
         # external forces (1+al) f_{n+1} - al f_n
-        if f_idx is not None and len(f_idx):
+        if f_idx is not None:
             for i, fv in zip(f_idx, f_val):
                 rhs[i] += (1.0 + al) * fv
         if f_dense is not None:
@@ -267,17 +298,14 @@ class Integrator:
                 rhs -= al * self._dense_f_prev
         if self.nonlinear is not None:
             self.nonlinear.add_previous(rhs, al)
-        a_new = self._S.solve(rhs)
+        self._S.solve_inplace(rhs)  # rhs := a_{n+1} of the linear step
         if self.nonlinear is not None:
-            a_new = self.nonlinear.correct(q_new, a_new)
-        if not math.isfinite(_ddot(a_new, a_new)):
-            raise SolverError(f"non-finite state at t = {self.t + dt:.6g} s")
-        # correctors (3.53) / (3.64)
-        _daxpy(a_new, q_new, a=be * dt * dt)
-        v_new = v.copy()
-        _daxpy(a, v_new, a=dt * (1.0 - ga))
-        _daxpy(a_new, v_new, a=ga * dt)
-        self.q, self.v, self.a = q_new, v_new, a_new
+            self.nonlinear.correct(X, self.cq, rhs)  # in place: slack-dropper correction
+        if not math.isfinite(_ddot(rhs, rhs)):
+            raise SolverError(f"non-finite state at t = {self.t + self.dt:.6g} s")
+        Y = self._Y
+        np.dot(self._Cn, X, out=Y[:3])  # (q, v, a)_{n+1}
+        self._X, self._Y = Y, X
         if f_idx is None:
             self._f_prev_idx, self._f_prev_val = (), ()
         else:
@@ -290,9 +318,9 @@ class Integrator:
     def get_state(self) -> dict:
         """Whole integrator state, copied (for FMU get/set state)."""
         st = {
-            "q": self.q.copy(),
-            "v": self.v.copy(),
-            "a": self.a.copy(),
+            "q": self._X[0].copy(),
+            "v": self._X[1].copy(),
+            "a": self._X[2].copy(),
             "f_prev_idx": np.array(self._f_prev_idx, dtype=np.intp),
             "f_prev_val": np.array(self._f_prev_val, dtype=float),
             "f_prev_dense": None if self._dense_f_prev is None else self._dense_f_prev.copy(),
@@ -307,9 +335,9 @@ class Integrator:
 
     def set_state(self, st: dict) -> None:
         self.set_dt(st["dt"])  # factorization (cached); time restored below
-        self.q = np.array(st["q"], dtype=float)
-        self.v = np.array(st["v"], dtype=float)
-        self.a = np.array(st["a"], dtype=float)
+        self._X[0] = st["q"]
+        self._X[1] = st["v"]
+        self._X[2] = st["a"]
         self._f_prev_idx = tuple(int(i) for i in st["f_prev_idx"])
         self._f_prev_val = tuple(float(f) for f in st["f_prev_val"])
         fd = st.get("f_prev_dense")

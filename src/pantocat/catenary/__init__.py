@@ -7,6 +7,7 @@ from .description import (
     reference_data,
     reference_description,
     single_wire_description,
+    to_toml,
 )
 from .model import CatenaryDynamics, CatenaryModel, Point
 
@@ -20,4 +21,5 @@ __all__ = [
     "reference_data",
     "reference_description",
     "single_wire_description",
+    "to_toml",
 ]

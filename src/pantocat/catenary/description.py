@@ -434,3 +434,34 @@ def single_wire_description(
         "damping": {"alpha": float(rayleigh_alpha), "beta": float(rayleigh_beta)},
     }
     return parse_description(data, source="single wire")
+
+
+def to_toml(data: dict) -> str:
+    """Write a description dict (as from :func:`reference_data`) back to TOML text.
+
+    Enough for this format: scalars, lists of numbers, tables and arrays of tables
+    (tomllib only reads).  ``parse_description(tomllib.loads(to_toml(d)))`` round-trips.
+    """
+
+    def val(v):
+        if isinstance(v, bool):
+            return "true" if v else "false"
+        if isinstance(v, str):
+            return '"' + v.replace("\\", "\\\\").replace('"', '\\"') + '"'
+        if isinstance(v, (list, tuple)):
+            return "[" + ", ".join(val(x) for x in v) + "]"
+        return repr(float(v)) if isinstance(v, float) else repr(v)
+
+    lines = []
+    for k, v in data.items():
+        if not isinstance(v, dict) and not (isinstance(v, list) and v and isinstance(v[0], dict)):
+            lines.append(f"{k} = {val(v)}")
+    for k, v in data.items():
+        if isinstance(v, dict):
+            lines.append(f"\n[{k}]")
+            lines += [f"{kk} = {val(vv)}" for kk, vv in v.items()]
+        elif isinstance(v, list) and v and isinstance(v[0], dict):
+            for item in v:
+                lines.append(f"\n[[{k}]]")
+                lines += [f"{kk} = {val(vv)}" for kk, vv in item.items()]
+    return "\n".join(lines) + "\n"

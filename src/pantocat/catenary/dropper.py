@@ -100,7 +100,8 @@ class TensionOnlyLinks:
         self._G = P[self.i_top, :] - P[self.i_bot, :]
         self._c = (1.0 + integ.scheme.alpha) * integ.scheme.beta * integ.dt**2
         self._alpha = integ.scheme.alpha
-        self._beta_dt2 = integ.scheme.beta * integ.dt**2
+        self._c4 = np.array([0.0, 0.0, 0.0, integ.scheme.beta * integ.dt**2])
+        self._idx2 = np.concatenate([self.i_top, self.i_bot])
 
     def add_previous(self, rhs: np.ndarray, alpha: float) -> None:
         """rhs += alpha g_n (the HHT weight of the previous internal force)."""
@@ -110,56 +111,63 @@ class TensionOnlyLinks:
                 rhs[it[j]] += alpha * z[j]
                 rhs[ib[j]] -= alpha * z[j]
 
-    def correct(self, q_star: np.ndarray, a_lin: np.ndarray) -> np.ndarray:
-        """Return the step's acceleration with the slack correction g(q_{n+1}) converged."""
-        it, ib = self.i_top, self.i_bot
-        s_lin = q_star[it] - q_star[ib]
-        s_lin += self._beta_dt2 * (a_lin[it] - a_lin[ib])
-        w_lin = self.T0 + self.k * s_lin
-        if w_lin.min() >= 0.0:
-            if len(self._active):
-                self.z = np.zeros(self.nd)
+    def correct(self, X: np.ndarray, cq: np.ndarray, a_lin: np.ndarray) -> None:
+        """Converge the slack correction g(q_{n+1}) and apply it to ``a_lin`` in place.
+
+        ``X`` holds the state rows (q, v, a) at t_n and, in row 3, ``a_lin`` (the linear
+        step's acceleration); ``cq`` the predictor weights, q* = cq . X[:3] (eqs.
+        3.51/3.62), so that q_{n+1} = q* + beta dt^2 a.  Small active sets (the usual
+        case: the droppers next to the pantograph) are handled with scalar arithmetic.
+        """
+        nd = self.nd
+        Xg = X[:, self._idx2]  # (4, 2 nd): q, v, a, a_lin at both ends of every dropper
+        self._c4[:3] = cq
+        sv = self._c4 @ Xg
+        w_lin = self.T0 + self.k * (sv[:nd] - sv[nd:])  # would-be tensions without correction
+        cand = np.flatnonzero(w_lin < 0.0)
+        if not len(cand):
+            if self._active:
+                self.z = np.zeros(nd)
                 self._active = ()
             self.iterations = 0
-            return a_lin
-        active = w_lin < 0.0
+            return
         G, c, k = self._G, self._c, self.k
-        z = np.zeros(self.nd)
+        A = cand.tolist()
         seen = set()
         for iteration in range(1, self.max_iterations + 1):
-            A = np.flatnonzero(active)
-            z[:] = 0.0
             if len(A) == 1:
                 j = A[0]
-                z[j] = -w_lin[j] / (1.0 - c * k[j] * G[j, j])
-                w = w_lin - (c * z[j]) * (k * G[:, j])
+                zA = np.array([-w_lin[j] / (1.0 - c * k[j] * G[j, j])])
             else:
-                kA = k[A]
-                Mat = np.eye(len(A)) - c * kA[:, None] * G[np.ix_(A, A)]
-                z[A] = np.linalg.solve(Mat, -w_lin[A])
-                w = w_lin - c * k * (G[:, A] @ z[A])
+                Mat = np.eye(len(A)) - c * k[A][:, None] * G[np.ix_(A, A)]
+                zA = np.linalg.solve(Mat, -w_lin[A])
+            w = w_lin - c * k * (G[:, A] @ zA)
             # complementarity: slack links have z > 0 (and w = -z < 0); taut links have w >= 0
-            new_active = np.where(active, z > 0.0, w < 0.0)
-            if np.array_equal(new_active, active):
+            in_A = set(A)
+            new = [j for j, zj in zip(A, zA.tolist()) if zj > 0.0]
+            new += [j for j in np.flatnonzero(w < 0.0).tolist() if j not in in_A]
+            new.sort()
+            if new == A:
                 break
-            key = new_active.tobytes()
+            key = tuple(new)
             if key in seen:  # cycling: accept the union (never observed; guarded)
-                new_active = new_active | active
+                new = sorted(set(new) | in_A)
             seen.add(key)
-            active = new_active
-            if not active.any():
-                z[:] = 0.0
+            A = new
+            if not A:
+                zA = np.zeros(0)
                 break
         else:
             raise SolverError("dropper active-set iteration did not converge")
         self.iterations = iteration
         self.total_iterations += iteration
+        z = np.zeros(nd)
+        z[A] = zA
         self.z = z
-        self._active = tuple(np.flatnonzero(z > 0.0).tolist())
+        self._active = tuple(j for j, zj in zip(A, zA.tolist()) if zj > 0.0)
         f = -(1.0 + self._alpha)
         for j in self._active:  # a -= (1+alpha) P_j z_j, columns contiguous
             _daxpy(self._P[:, j], a_lin, a=f * z[j])
-        return a_lin
 
     def get_state(self) -> dict:
         return {"z": self.z.copy()}

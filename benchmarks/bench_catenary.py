@@ -1,0 +1,145 @@
+"""Benchmark: the reference catenary through Catenary.fmu with fmpy, against its own lower bound.
+
+Run::
+
+    python benchmarks/bench_catenary.py [--spans 10] [--element 0.25] [--dt 1e-3]
+
+Reference model (EN 50318 reconstruction), >= 10 spans, elements <= 0.25 m,
+dt = 1 ms, a constant 169 N moving at 320 km/h over the line, stepped through
+``Catenary.fmu`` by fmpy's ``FMU2Slave`` (set F_contact, doStep, get z_wire,
+v_wire: what an FMI master does each step).
+
+Printed, all measured in the same run:
+
+* DOFs, steps, wall time, simulated time / wall time;
+* the lower bound: the bare factorized solve plus the right-hand-side products
+  of one step (the banded Cholesky back-substitution with the iteration matrix
+  and the [K | C] product), times the number of steps;
+* co-simulation cost / lower bound, and the in-process solver (no FMI) cost /
+  lower bound, which splits the overhead into solver bookkeeping and FMI.
+
+Targets (issue: Catenary benchmark): co-simulation <= 1.5 x lower bound and
+>= 2 x faster than real time.  This is a script, not a timed test.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+
+
+def lower_bound(sim, steps: int, repeat: int = 3) -> float:
+    """Wall time of `steps` bare solves + RHS products with the run's own matrices (best of repeat)."""
+    integ = sim.integ
+    w = np.random.default_rng(0).standard_normal(2 * integ.n)
+    best = np.inf
+    for _ in range(repeat):
+        t0 = time.perf_counter()
+        for _ in range(steps):
+            integ._S.solve(integ._KC @ w)
+        best = min(best, time.perf_counter() - t0)
+    return best
+
+
+def run_fmu(fmu_path: Path, spans: int, element: float, dt: float, speed: float, force: float, x0: float, n_steps: int):
+    from fmpy import extract, read_model_description
+    from fmpy.fmi2 import FMU2Slave
+
+    md = read_model_description(str(fmu_path))
+    vr = {v.name: v.valueReference for v in md.modelVariables}
+    unzip = extract(str(fmu_path))
+    fmu = FMU2Slave(guid=md.guid, unzipDirectory=unzip, modelIdentifier=md.coSimulation.modelIdentifier,
+                    instanceName="catenary")
+    cfg = ROOT / "benchmarks" / f"_bench_{spans}spans.toml"
+    from pantocat.catenary import reference_data
+    from pantocat.catenary.description import to_toml
+
+    data = reference_data()
+    data["layout"]["n_spans"] = spans
+    cfg.write_text(to_toml(data))
+    fmu.instantiate()
+    fmu.setupExperiment(startTime=0.0)
+    fmu.setString([vr["config"]], [str(cfg)])
+    fmu.setReal([vr["speed"], vr["x0"], vr["element_length"]], [speed, x0, element])
+    fmu.enterInitializationMode()
+    fmu.exitInitializationMode()
+    vF, out = [vr["F_contact"]], [vr["z_wire"], vr["v_wire"]]
+    z = np.empty(n_steps)
+    t0 = time.perf_counter()
+    for n in range(n_steps):
+        fmu.setReal(vF, [force])
+        fmu.doStep(currentCommunicationPoint=n * dt, communicationStepSize=dt)
+        z[n] = fmu.getReal(out)[0]
+    wall = time.perf_counter() - t0
+    fmu.terminate()
+    fmu.freeInstance()
+    cfg.unlink()
+    return wall, z
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--spans", type=int, default=10)
+    ap.add_argument("--element", type=float, default=0.25)
+    ap.add_argument("--dt", type=float, default=1e-3)
+    ap.add_argument("--speed-kmh", type=float, default=320.0)
+    ap.add_argument("--force", type=float, default=169.0)
+    args = ap.parse_args(argv)
+
+    from build import build
+    from pantocat.catenary import CatenaryModel, reference_description
+
+    speed = args.speed_kmh / 3.6
+    x0 = 1.0 * 55.0
+    length = args.spans * 55.0
+    n_steps = int((length - 55.0 - x0) / speed / args.dt)
+
+    fmu = build(["Catenary"])["Catenary"]
+    # in-process solver (same model, no FMI), for the overhead split
+    model = CatenaryModel(reference_description(n_spans=args.spans), element_length=args.element)
+    sim = model.dynamics(args.dt)
+    t0 = time.perf_counter()
+    for n in range(n_steps):
+        p = model.point(x0 + speed * (n + 1) * args.dt)
+        sim.step_point(p, args.force)
+        sim.height_at(p)
+        sim.velocity_at(p)
+    wall_core = time.perf_counter() - t0
+    z_core = sim.height_at(model.point(x0 + speed * n_steps * args.dt))
+
+    wall_fmu, z_fmu = run_fmu(fmu, args.spans, args.element, args.dt, speed, args.force, x0, n_steps)
+    wall_lb = lower_bound(sim, n_steps)
+
+    sim_time = n_steps * args.dt
+    rows = [
+        ("model", f"reference catenary, {args.spans} spans, elements <= {args.element} m"),
+        ("DOFs (free)", f"{model.n_dof}"),
+        ("half-bandwidth", f"{model.half_bandwidth}"),
+        ("load", f"{args.force:g} N at {args.speed_kmh:g} km/h, dt = {args.dt:g} s"),
+        ("steps", f"{n_steps}"),
+        ("simulated time", f"{sim_time:.3f} s"),
+        ("wall, Catenary.fmu via fmpy", f"{wall_fmu:.3f} s  ({1e6 * wall_fmu / n_steps:.0f} us/step)"),
+        ("wall, in-process solver", f"{wall_core:.3f} s  ({1e6 * wall_core / n_steps:.0f} us/step)"),
+        ("wall, lower bound (solve + RHS products)", f"{wall_lb:.3f} s  ({1e6 * wall_lb / n_steps:.0f} us/step)"),
+        ("simulated / wall (FMU)", f"{sim_time / wall_fmu:.2f} x real time   [target >= 2]"),
+        ("co-simulation / lower bound", f"{wall_fmu / wall_lb:.2f}   [target <= 1.5]"),
+        ("in-process solver / lower bound", f"{wall_core / wall_lb:.2f}"),
+        ("dropper active-set iterations", f"{sim.links.total_iterations}"),
+        ("FMU vs in-process final z_wire", f"{abs(z_fmu[-1] - z_core):.2e} m"),
+    ]
+    w = max(len(r[0]) for r in rows)
+    print("pantocat catenary benchmark")
+    for k, v in rows:
+        print(f"  {k:<{w}}  {v}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
