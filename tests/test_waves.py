@@ -324,3 +324,22 @@ def test_tone_burst_hht_100hz():
     res = dispersion.tone_burst_speeds(100.0, n_cycles=10, dt=1e-4, scheme="hht", alpha=-0.1)
     assert abs(res["phase_error"]) < 0.01
     assert abs(res["group_error"]) < 0.01
+    cp_disc, _ = waves.discrete_velocities_f(100.0, T, MU, EI, h=res["run"]["element_length"], dt=1e-4, alpha=-0.1)
+    assert res["phase_speed"] == pytest.approx(cp_disc, rel=2e-4)
+
+
+@pytest.mark.parametrize("scheme, alpha", [("newmark", 0.0), ("hht", -0.1)])
+def test_thesis_time_step_measures_the_discrete_group_velocity(scheme, alpha):
+    """Table 3.2 at the thesis's dt = 1e-3 s: the spectrogram (STFT at f0) delay is the envelope
+    delay, i.e. the group velocity of the *discrete* model (Newmark/HHT period error
+    ~ (omega dt)^2/12 slows it), not eq. (3.69); the carrier moves at the discrete phase
+    velocity.  (The thesis's 'agreement' with (3.69) is c_g > c_phi partly cancelled by the
+    time-step error.)"""
+    tab = dispersion.table_3_2(FREQS, dts=[1e-3] * 3, scheme=scheme, alpha=alpha, envelope_method="stft")
+    np.testing.assert_allclose(tab["phase_speed"], tab["phase_discrete"], rtol=2e-3)
+    np.testing.assert_allclose(tab["group_speed"], tab["group_discrete"], rtol=1e-2)
+    # the time step slows both speeds below the continuum ones, more at higher frequency
+    assert np.all(tab["phase_discrete"] < tab["phase_theory"])
+    assert np.all(np.diff(tab["phase_theory"] - tab["phase_discrete"]) > 0)
+    # and yet the envelope is faster than eq. (3.69) at 50 and 100 Hz
+    assert np.all(tab["group_speed"][1:] > tab["phase_theory"][1:] * 1.01)

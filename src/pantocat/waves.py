@@ -58,6 +58,7 @@ __all__ = [
     "modal_acceleration",
     "fe_omega_of_k",
     "newmark_omega",
+    "scheme_omega",
     "discrete_velocities_f",
     "bandpass_taps",
     "bandpass",
@@ -217,18 +218,55 @@ def newmark_omega(omega, dt):
     return 2.0 / dt * np.tan(0.5 * omega * dt)
 
 
-def discrete_velocities_f(f, T, mu, EI, h=None, dt=None, rel_step: float = 1e-4):
+def _algorithmic_frequency(w, dt, alpha):
+    """omega_bar = arg(principal eigenvalue)/dt of one HHT-alpha step (beta = (1-alpha)^2/4,
+    gamma = 1/2 - alpha) on the undamped SDOF q'' + w^2 q = 0 (same recursion as
+    :class:`pantocat.integrators.Integrator`)."""
+    al = alpha
+    be, ga = (1.0 - al) ** 2 / 4.0, 0.5 - al
+    k = (w * dt) ** 2
+    s = 1.0 + (1.0 + al) * be * k
+    A = np.zeros((3, 3))
+    for j in range(3):  # state (q, dt v, dt^2 a)
+        q, v, a = np.eye(3)[j]
+        qs = q + v + (0.5 - be) * a
+        vs = v + (1.0 - ga) * a
+        a1 = (-(1.0 + al) * k * qs + al * k * q) / s
+        A[:, j] = (qs + be * a1, vs + ga * a1, a1)
+    lam = np.linalg.eigvals(A)
+    principal = lam[np.argmax(np.abs(lam.imag))]  # the complex pair; the spurious root is real
+    return abs(float(np.angle(principal))) / dt
+
+
+def scheme_omega(omega, dt, alpha: float = 0.0):
+    """Mode frequency w whose time-discrete frequency equals the drive frequency omega.
+
+    A harmonic drive at omega excites, through the one-step scheme, the mesh wave of mode
+    frequency w with omega_bar(w) = omega.  ``alpha = 0``: average-acceleration Newmark,
+    closed form :func:`newmark_omega`; ``alpha`` in [-1/3, 0): HHT-alpha (3.67), solved
+    numerically from the amplification matrix.  (omega dt < pi.)
+    """
+    if alpha == 0.0:
+        return float(newmark_omega(omega, dt))
+    from scipy.optimize import brentq
+
+    w0 = float(newmark_omega(omega, dt))
+    return brentq(lambda w: _algorithmic_frequency(w, dt, alpha) - omega, 0.5 * omega, 4.0 * w0, xtol=1e-12 * omega)
+
+
+def discrete_velocities_f(f, T, mu, EI, h=None, dt=None, alpha: float = 0.0, rel_step: float = 1e-4):
     """Phase and group velocity at f [Hz] of the *discrete* model: cubic-Hermite mesh of element
-    length h (None: exact in space) and trapezoidal Newmark step dt (None: exact in time).
+    length h (None: exact in space) and time step dt (None: exact in time) of average-acceleration
+    Newmark (``alpha = 0``) or HHT-alpha.
 
     A steady harmonic of frequency omega travels on the mesh wave k with
-    omega_fe(k) = newmark_omega(omega, dt); c_phi = omega / k, c_g = d omega / d k.
-    Returns (c_phi, c_g) as floats.
+    omega_fe(k) = scheme_omega(omega, dt, alpha); c_phi = omega / k, c_g = d omega / d k.
+    (HHT also damps the wave; only its speed is returned.)  Returns (c_phi, c_g) as floats.
     """
     from scipy.optimize import brentq
 
     def k_num(w):
-        w_eff = w if dt is None else float(newmark_omega(w, dt))
+        w_eff = w if dt is None else scheme_omega(w, dt, alpha)
         k0 = float(k_of_omega(w_eff, T, mu, EI))
         if h is None:
             return k0

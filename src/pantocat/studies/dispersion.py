@@ -163,16 +163,27 @@ def tone_burst_speeds(f0, n_cycles=10, envelope_method="centroid", **kw):
     )
 
 
-def table_3_2(freqs=(20.0, 50.0, 100.0), dts=None, scheme="newmark", **kw):
+def table_3_2(freqs=(20.0, 50.0, 100.0), dts=None, scheme="newmark", alpha=-0.1, envelope_method="stft", **kw):
     """Measured carrier / envelope speeds at the thesis frequencies (Table 3.2 analogue).
 
-    ``dts``: time step per frequency (default 1e-4 s at all).  Returns arrays
-    f, phase_speed, phase_theory, group_speed, group_theory.
+    ``dts``: time step per frequency (default 1e-4 s at all; the thesis used 3e-3 and 1e-3 s).
+    ``envelope_method="stft"`` is the thesis's spectrogram-at-f0 delay.  Returns arrays
+    f, dt, phase_speed, phase_theory (3.69), phase_discrete, group_speed, group_theory
+    (d omega/dk), group_discrete (the discrete model's speeds, :func:`waves.discrete_velocities_f`).
     """
-    dts = dts or [1e-4] * len(freqs)
-    res = [tone_burst_speeds(f, dt=d, scheme=scheme, **kw) for f, d in zip(freqs, dts)]
-    keys = ("phase_speed", "phase_theory", "group_speed", "group_theory")
-    out = {k: np.array([r[k] for r in res]) for k in keys}
+    dts = list(dts) if dts is not None else [1e-4] * len(freqs)
+    T = kw.get("T", TABLE_3_1["T"])
+    mu = kw.get("mu", TABLE_3_1["mu"])
+    EI = kw.get("EI", TABLE_3_1["EI"])
+    al = 0.0 if scheme == "newmark" else alpha
+    rows = []
+    for f, d in zip(freqs, dts):
+        r = tone_burst_speeds(f, dt=d, scheme=scheme, alpha=alpha, envelope_method=envelope_method, **kw)
+        cpd, cgd = waves.discrete_velocities_f(f, T, mu, EI, h=r["run"]["element_length"], dt=d, alpha=al)
+        r.update(phase_discrete=cpd, group_discrete=cgd, dt=d)
+        rows.append(r)
+    keys = ("dt", "phase_speed", "phase_theory", "phase_discrete", "group_speed", "group_theory", "group_discrete")
+    out = {k: np.array([r[k] for r in rows]) for k in keys}
     out["f"] = np.asarray(freqs, dtype=float)
     return out
 
