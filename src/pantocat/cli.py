@@ -1,0 +1,261 @@
+"""``pantocat`` command line.
+
+::
+
+    pantocat run SCENARIO [--out DIR] [--no-progress] [--no-plots] [--fmu-dir DIR]
+    pantocat study SCENARIO [args...]      # dispatches to pantocat.studies (if installed)
+
+``run`` builds Pantograph.fmu and Catenary.fmu if missing or stale (with the
+repository's ``build.py``), co-simulates the scenario, prints the EN 50317 /
+EN 50318 statistics of the analysis section and writes ``DIR/timeseries.csv``,
+``DIR/summary.json`` and the PNG plots.  Exit codes: 0 success, 1 run failure
+(FMU error, no convergence, build failure), 2 bad scenario / command line,
+130 interrupted (partial results are written).
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib.util
+import json
+import os
+import platform
+import sys
+import time
+from pathlib import Path
+
+__all__ = ["main", "ensure_fmus", "find_build_script", "write_outputs", "format_statistics"]
+
+#: package dir -> src -> repository root (a checkout or an editable install)
+_PACKAGE_DIR = Path(__file__).resolve().parent
+
+
+def find_build_script() -> Path | None:
+    """``build.py`` of the repository pantocat runs from, or None (installed from a wheel).
+
+    Looked up at ``$PANTOCAT_ROOT/build.py``, then two levels above the package
+    (``<root>/src/pantocat``), then in the current directory.
+    """
+    candidates = []
+    if os.environ.get("PANTOCAT_ROOT"):
+        candidates.append(Path(os.environ["PANTOCAT_ROOT"]) / "build.py")
+    candidates += [_PACKAGE_DIR.parents[1] / "build.py", Path.cwd() / "build.py"]
+    for c in candidates:
+        if c.is_file() and (c.parent / "src" / "pantocat").is_dir():
+            return c
+    return None
+
+
+def _load_build_module(path: Path):
+    spec = importlib.util.spec_from_file_location("pantocat_build_script", path)
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
+
+
+def ensure_fmus(fmu_dir: str | Path | None = None) -> dict[str, Path]:
+    """Paths of Pantograph.fmu and Catenary.fmu, built (or rebuilt when stale) if possible.
+
+    With the repository's ``build.py`` available the FMUs are (re)built into
+    ``fmu_dir`` (default ``<repo>/fmus``) only when their fingerprint changed.
+    Without it (pantocat installed from a wheel) existing FMUs in ``fmu_dir``
+    (default ``$PANTOCAT_FMU_DIR`` or ``./fmus``) are used as they are.
+    """
+    script = find_build_script()
+    if script is not None:
+        mod = _load_build_module(script)
+        dest = Path(fmu_dir) if fmu_dir else mod.DEFAULT_DEST
+        return {k: Path(v) for k, v in mod.build(dest=dest).items()}
+    d = Path(fmu_dir or os.environ.get("PANTOCAT_FMU_DIR", "fmus"))
+    paths = {n: d / f"{n}.fmu" for n in ("Pantograph", "Catenary")}
+    missing = [str(p) for p in paths.values() if not p.is_file()]
+    if missing:
+        raise FileNotFoundError(
+            f"cannot build the FMUs: no build.py found (set PANTOCAT_ROOT to a pantocat checkout) and "
+            f"missing {missing} (or pass --fmu-dir)")
+    return paths
+
+
+def _versions() -> dict:
+    from importlib import metadata
+
+    out = {"python": platform.python_version()}
+    for pkg in ("pantocat", "numpy", "scipy", "fmpy", "pythonfmu"):
+        try:
+            out[pkg] = metadata.version(pkg)
+        except metadata.PackageNotFoundError:
+            out[pkg] = None
+    return out
+
+
+def analyse(result, scenario):
+    """``(ContactStatistics, filtered force)`` of a result over the scenario's analysis section."""
+    from .geometric_force import lowpass_filtfilt
+    from .statistics import contact_statistics
+
+    an = scenario.analysis
+    stats = contact_statistics(result.x, result.F_contact, section=(an.x_start, an.x_end), t=result.t,
+                               lowpass_hz=an.lowpass_hz, order=an.filter_order, uplift=result.uplift_max)
+    filtered = lowpass_filtfilt(result.F_contact, 1.0 / result.dt, an.lowpass_hz, an.filter_order)
+    return stats, filtered
+
+
+def format_statistics(stats, scenario) -> str:
+    """The statistics table printed by ``pantocat run``."""
+    an = scenario.analysis
+    rows = [
+        ("section", f"{an.x_start:g} – {an.x_end:g} m ({stats.n_samples} samples)"),
+        ("filter", f"0–{an.lowpass_hz:g} Hz, zero phase"),
+        ("Fm (mean)", f"{stats.Fm:9.2f} N"),
+        ("sigma", f"{stats.sigma:9.2f} N"),
+        ("max / min (filtered)", f"{stats.max:9.2f} / {stats.min:.2f} N"),
+        ("max / min (raw)", f"{stats.raw_max:9.2f} / {stats.raw_min:.2f} N"),
+        ("Fm + 3 sigma", f"{stats.Fm_plus_3sigma:9.2f} N"),
+        ("Fm - 3 sigma", f"{stats.Fm_minus_3sigma:9.2f} N   ({'ok' if stats.criterion_3sigma_ok else 'FAILS'}: "
+                         "> 0, eq. 2.12)"),
+        ("sigma / Fm", f"{stats.sigma_over_Fm:9.3f}     ({'ok' if stats.criterion_sigma_ok else 'FAILS'}: "
+                       "< 0.3, eq. 1.1)"),
+        ("contact loss", f"{stats.contact_loss_percent:9.3f} % of samples (raw force)"),
+        ("max support uplift", "n/a" if stats.max_uplift is None else f"{1e3 * stats.max_uplift:9.2f} mm"),
+    ]
+    w = max(len(r[0]) for r in rows)
+    head = f"{scenario.name}: {scenario.run.speed_kmh:g} km/h, F0 = {scenario.pantograph.F0:g} N, " \
+           f"kc = {scenario.pantograph.kc:g} N/m, dt = {scenario.run.dt:g} s"
+    return "\n".join([head, "-" * len(head)] + [f"{k:<{w}}  {v}" for k, v in rows])
+
+
+def write_outputs(result, scenario, out_dir, plots: bool = True, extra: dict | None = None) -> dict:
+    """Write timeseries.csv, summary.json and (optionally) the PNGs; returns the summary dict."""
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    result.to_csv(out / "timeseries.csv")
+    stats = filtered = None
+    stats_error = None
+    try:
+        stats, filtered = analyse(result, scenario)
+    except Exception as exc:  # noqa: BLE001 - e.g. an interrupted run shorter than the section
+        stats_error = str(exc)
+    its = result.iterations[1:]
+    summary = {
+        "scenario": scenario.to_dict(),
+        "statistics": None if stats is None else stats.to_dict(),
+        "statistics_error": stats_error,
+        "run": {
+            "steps": int(result.n_steps),
+            "steps_planned": int(result.n_steps_planned),
+            "complete": bool(result.complete),
+            "interrupted": bool(result.interrupted),
+            "wall_time_s": float(result.wall_time),
+            "simulated_time_s": float(result.t[-1] - result.t[0]) if result.t.size else 0.0,
+            "F0_minus_Fm_N": None if stats is None else float(scenario.pantograph.F0 - stats.Fm),
+            "iterations_mean": float(its.mean()) if its.size else 0.0,
+            "iterations_max": int(its.max()) if its.size else 0,
+            "coupling": result.settings,
+        },
+        "versions": _versions(),
+        "files": ["timeseries.csv", "summary.json"],
+    }
+    if extra:
+        summary.update(extra)
+    if plots and stats is not None:
+        from . import plotting
+
+        pngs = plotting.plot_all(result, stats, filtered, scenario, out)
+        summary["files"] += [p.name for p in pngs]
+    (out / "summary.json").write_text(json.dumps(summary, indent=2, allow_nan=False) + "\n", encoding="utf-8")
+    return {"summary": summary, "stats": stats}
+
+
+def _cmd_run(args) -> int:
+    from .cosim import CosimError, Cosimulation
+    from .errors import ValidationError
+    from .scenario import load_scenario
+
+    try:
+        scenario = load_scenario(args.scenario)
+    except ValidationError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    out_dir = Path(args.out) if args.out else Path(scenario.output.dir)
+    plots = scenario.output.plots and not args.no_plots
+    try:
+        fmus = ensure_fmus(args.fmu_dir)
+    except (FileNotFoundError, RuntimeError, ValueError) as exc:
+        print(f"error: building the FMUs failed: {exc}", file=sys.stderr)
+        return 1
+    progress = False if args.no_progress else None
+    print(f"running {scenario.name} ({scenario.run.n_steps} steps of {scenario.run.dt:g} s) ...", flush=True)
+    wall0 = time.perf_counter()
+    code = 0
+    try:
+        sim = Cosimulation(scenario, fmus["Pantograph"], None if scenario.catenary.rigid else fmus["Catenary"])
+        result = sim.run(progress=progress)
+    except ValidationError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    except CosimError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        result = exc.result
+        if result is None or result.n_steps == 0:
+            return 1
+        code = 1
+        print(f"writing the {result.n_steps} steps computed before the failure to {out_dir}", file=sys.stderr)
+    if result.interrupted:
+        print(f"interrupted after {result.n_steps} of {result.n_steps_planned} steps; writing what was computed",
+              file=sys.stderr)
+        code = 130
+    total = time.perf_counter() - wall0
+    res = write_outputs(result, scenario, out_dir, plots=plots,
+                        extra={"wall_time_total_s": total, "fmus": {k: str(v) for k, v in fmus.items()}})
+    if res["stats"] is not None:
+        print(format_statistics(res["stats"], scenario))
+    else:
+        print(f"no statistics: {res['summary']['statistics_error']}", file=sys.stderr)
+    print(f"{result.n_steps} steps in {result.wall_time:.1f} s wall "
+          f"({(result.t[-1] - result.t[0]) / max(result.wall_time, 1e-9):.2f} s simulated per s); "
+          f"results in {out_dir}")
+    return code
+
+
+def _cmd_study(args) -> int:
+    try:
+        import pantocat.studies as studies
+    except ImportError:
+        studies = None
+    entry = getattr(studies, "main", None) if studies is not None else None
+    if entry is None:
+        print("error: 'pantocat study' is not available in this installation (pantocat.studies has no "
+              "main(); it is added by the studies work package)", file=sys.stderr)
+        return 2
+    return int(entry([args.scenario, *args.rest]) or 0)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    ap = argparse.ArgumentParser(prog="pantocat", description="pantograph–catenary co-simulation (FMI 2.0)")
+    sub = ap.add_subparsers(dest="command", required=True)
+    r = sub.add_parser("run", help="co-simulate a scenario and write statistics, time series and plots")
+    r.add_argument("scenario", help="scenario TOML file (format: pantocat.scenario)")
+    r.add_argument("--out", help="output folder (default: the scenario's output.dir)")
+    r.add_argument("--no-progress", action="store_true", help="no progress bar")
+    r.add_argument("--no-plots", action="store_true", help="no PNG plots")
+    r.add_argument("--fmu-dir", help="where the FMUs are built/looked up (default: <repo>/fmus)")
+    r.set_defaults(func=_cmd_run)
+    s = sub.add_parser("study", help="run a study (pantocat.studies)")
+    s.add_argument("scenario")
+    s.add_argument("rest", nargs=argparse.REMAINDER)
+    s.set_defaults(func=_cmd_study)
+    return ap
+
+
+def main(argv=None) -> int:
+    """Console-script entry point; returns the exit code."""
+    ap = build_parser()
+    try:
+        args = ap.parse_args(argv)
+    except SystemExit as exc:  # argparse: 2 for usage errors, 0 for --help
+        return int(exc.code or 0)
+    return args.func(args)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,29 @@
+"""Fixed-step co-simulation of Pantograph.fmu and Catenary.fmu (fmpy ``FMU2Slave``).
+
+Front door: :func:`run_scenario` (a :class:`pantocat.scenario.Scenario` in, a
+:class:`CosimResult` out); :class:`Cosimulation` for step-level control.
+See :mod:`pantocat.cosim.orchestrator` for the coupling schemes and the
+stability limit of the explicit mode.
+"""
+
+from .orchestrator import (
+    CosimError,
+    CosimResult,
+    Cosimulation,
+    FmuSlave,
+    RigidWire,
+    explicit_loop_gain,
+    one_step_compliance,
+    run_scenario,
+)
+
+__all__ = [
+    "CosimError",
+    "CosimResult",
+    "Cosimulation",
+    "FmuSlave",
+    "RigidWire",
+    "explicit_loop_gain",
+    "one_step_compliance",
+    "run_scenario",
+]

@@ -1,0 +1,726 @@
+"""Fixed-step orchestrator for the pantograph–catenary FMUs (INTERFACE.md "Coupling").
+
+Set-up (:meth:`Cosimulation.__init__`)
+--------------------------------------
+Both FMUs are loaded with fmpy (``read_model_description``, ``extract``,
+``FMU2Slave``), instantiated with logging on and a logger that collects every
+message (:attr:`FmuSlave.messages`), and given their parameters by name from
+the scenario.  Any FMU that has the contract's variables works; a missing
+variable is reported by name.  A parameter an FMU rejects (logged error) stops
+the set-up with the FMU's message.
+
+Consistent initialization
+-------------------------
+1. ``Catenary``: ``fmi2ExitInitializationMode`` builds the FE model and its
+   static state; its outputs are then the static contact-wire height and
+   velocity (0) at ``x0``.
+2. These ``z_wire``, ``v_wire`` are set as the ``Pantograph`` inputs *in its
+   initialization mode*; its ``fmi2ExitInitializationMode`` then puts the
+   chain in static equilibrium pressed with ``F0`` against that height
+   (``F_contact = F0``).
+3. ``Catenary.F_contact = F0``.  The recorded row 0 (``t0``) is this state.
+
+Time stepping at fixed ``dt``; communication points ``t_n = t0 + n dt`` (never
+a running sum).  The catenary applies ``F_contact`` at ``x(t_{n+1})``; the
+pantograph holds the wire input over the step (zero-order hold of the value
+given, :class:`pantocat.pantograph.PantographModel`).
+
+* ``gauss-seidel`` (default): catenary steps first with the last contact
+  force ``F_n``; the fresh wire state ``z_w(t_{n+1})``, ``v_w(t_{n+1})`` is
+  given to the pantograph, which steps and returns ``F_{n+1}``.
+* ``jacobi``: both step from the values of ``t_n`` (catenary with ``F_n``,
+  pantograph with ``z_w(t_n)``), then exchange.  This is libcosim's
+  fixed-step algorithm.
+* ``iterative`` (implicit coupling, Gauss–Seidel ordering): before the step
+  both FMU states are saved (``fmi2GetFMUstate``).  For a trial force
+  ``F^k`` the catenary steps with ``F^k``, the pantograph with the resulting
+  wire state, giving ``G(F^k)`` = its contact force; the residual is
+  ``r_k = G(F^k) - F^k``.  If ``|r_k| < tol`` the step is accepted (recorded
+  force ``G(F^k)``), else both FMUs are rolled back (``fmi2SetFMUstate``) and
+  ``F^{k+1} = F^k - r_k / J`` — a quasi-Newton step on the scalar interface
+  force with the interface Jacobian ``J = dr/dF`` from the secant of the last
+  two trials of this step, or, for the first correction of a step, the
+  Jacobian of the previous step (the interface is linear between contact /
+  dropper switches, so ``J`` is nearly constant and most steps converge in 2
+  evaluations).  With no usable Jacobian (first step, or a degenerate
+  secant) a relaxation step ``F^{k+1} = F^k + omega r_k`` (``omega = 0.1``)
+  is taken.  ``F^0 = F_n`` (so evaluation 0 *is* the explicit step).  After
+  ``max_iterations`` evaluations without convergence the run stops with a
+  :class:`CosimError`.  :attr:`CosimResult.iterations` records the count per step.
+
+Stability of the explicit coupling
+----------------------------------
+Linearize around contact.  Over one step the catenary turns a force change
+``dF`` (applied at ``t_{n+1}``) into a wire-height change ``C_w dF`` at the
+contact point (:func:`one_step_compliance`: the one-step point compliance of
+the HHT-discretized FE model), and the pantograph turns a wire-height change
+``dz`` (held over the step) into a force change ``-kc (1 - s) dz``, where
+``s`` is the share the head follows within one step (``s ~ 1 - cos(w_c dt)``,
+``w_c = sqrt(kc/m_N)``).  Explicit Gauss–Seidel therefore feeds a force
+error back with the factor ``-G``,
+
+    G = kc (1 - s) C_w          (:func:`explicit_loop_gain`),
+
+plus the memory of both subsystems.  For the FE wire at these steps
+``C_w`` behaves like a lumped mass ``m_eff`` (``C_w ≈ beta dt^2 / m_eff``,
+``beta = (1 - alpha)^2 / 4``), i.e. the governing group is
+``kc dt^2 / m_eff``; at a *fixed* discretization it is quoted as ``kc dt``.
+The limit measured on the reference catenary is given in
+:data:`EXPLICIT_LIMIT` (measured by ``tests/test_orchestrator.py``); the
+iterative mode has no such limit.
+
+Recording and ending
+--------------------
+``t, x, F_contact, z_wire, v_wire, z_head, v_head, probe_z[i], probe_v[i],
+uplift_max, iterations`` go into preallocated numpy arrays; :class:`CosimResult`
+writes them at the end (``to_csv``).  A tqdm progress bar runs when stderr is
+a terminal (or as asked).  Ctrl-C (SIGINT) during :meth:`Cosimulation.run`
+sets a flag checked between steps (never raising inside an FMU callback,
+which pythonfmu would turn into fmi2Fatal): the run stops cleanly after the
+current step, the FMUs are terminated and freed, and the result keeps every
+completed step (``interrupted = True``).  A doStep that returns
+discard/error, or a failed initialization, raises :class:`CosimError` with
+the FMU's log; the steps computed before are in ``CosimError.result``.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import shutil
+import signal
+import sys
+import tempfile
+import threading
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Callable
+
+import numpy as np
+
+from ..errors import SolverError
+
+__all__ = [
+    "CosimError",
+    "CosimResult",
+    "Cosimulation",
+    "FmuSlave",
+    "RigidWire",
+    "run_scenario",
+    "one_step_compliance",
+    "explicit_loop_gain",
+    "EXPLICIT_LIMIT",
+]
+
+#: Explicit Gauss–Seidel stability on the reference catenary (HHT alpha = -0.1, 0.25 m
+#: elements, EN 50318 pantograph), measured by the kc sweep in tests/test_orchestrator.py.
+EXPLICIT_LIMIT = {
+    "kc_dt_stable": None,  # N s/m, largest kc*dt found stable
+    "kc_dt_unstable": None,  # N s/m, smallest kc*dt found unstable
+}
+
+_LABELS = ["OK", "WARNING", "DISCARD", "ERROR", "FATAL", "PENDING"]
+
+
+class CosimError(SolverError):
+    """A co-simulation run failed (FMU error/discard, bad parameter, no convergence).
+
+    Attributes
+    ----------
+    result : CosimResult or None
+        The steps completed before the failure.
+    log : list[str]
+        The FMUs' log messages.
+    """
+
+    def __init__(self, message: str, log=(), result=None):
+        self.log = list(log)
+        self.result = result
+        text = message
+        if self.log:
+            text += "\nFMU log (last messages):\n  " + "\n  ".join(self.log[-20:])
+        super().__init__(text)
+
+
+# ----------------------------------------------------------------------------- FMU wrapper
+class FmuSlave:
+    """One fmpy ``FMU2Slave`` addressed by variable name, with a collecting logger.
+
+    Parameters
+    ----------
+    path : str or Path
+        The ``.fmu`` file.
+    instance_name : str
+        FMI instance name (appears in the log).
+    """
+
+    def __init__(self, path, instance_name: str):
+        from fmpy import extract, read_model_description
+        from fmpy.fmi2 import (
+            FMU2Slave,
+            fmi2CallbackAllocateMemoryTYPE,
+            fmi2CallbackFreeMemoryTYPE,
+            fmi2CallbackFunctions,
+            fmi2CallbackLoggerTYPE,
+        )
+        from fmpy import calloc, free
+
+        self.path = Path(path)
+        self.name = instance_name
+        self.messages: list[str] = []
+        self.n_errors = 0
+        self._instantiated = False
+        self._dir = None
+        if not self.path.is_file():
+            raise CosimError(f"{instance_name}: FMU not found: {str(self.path)!r}")
+        self.md = read_model_description(str(self.path))
+        if self.md.coSimulation is None:
+            raise CosimError(f"{instance_name}: {self.path.name} is not a co-simulation FMU")
+        self.vars = {v.name: v for v in self.md.modelVariables}
+        self._dir = extract(str(self.path))
+        self.fmu = FMU2Slave(guid=self.md.guid, unzipDirectory=self._dir,
+                             modelIdentifier=self.md.coSimulation.modelIdentifier,
+                             instanceName=instance_name)
+
+        def logger(component, name, status, category, message):
+            label = _LABELS[status] if 0 <= status < len(_LABELS) else str(status)
+            text = message.decode("utf-8", "replace") if isinstance(message, bytes) else str(message)
+            if status >= 2:
+                self.n_errors += 1
+            if len(self.messages) < 2000:
+                self.messages.append(f"[{label}] {instance_name}: {text}")
+
+        cb = fmi2CallbackFunctions()
+        cb.logger = fmi2CallbackLoggerTYPE(logger)
+        cb.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
+        cb.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
+        try:
+            from fmpy.logging import addLoggerProxy
+
+            addLoggerProxy(cb)
+        except Exception:  # noqa: BLE001 - without the proxy messages are unformatted
+            pass
+        self._callbacks = cb  # keep alive: the FMU calls into it
+        self._logger = logger
+        self.fmu.instantiate(callbacks=cb, loggingOn=True)
+        self._instantiated = True
+
+    # -------------------------------------------------------------------- access
+    def has(self, name: str) -> bool:
+        return name in self.vars
+
+    def vr(self, names) -> list[int]:
+        missing = [n for n in names if n not in self.vars]
+        if missing:
+            raise CosimError(f"{self.name}: {self.path.name} has no variable(s) {missing} "
+                             "(see INTERFACE.md for the contract)")
+        return [self.vars[n].valueReference for n in names]
+
+    def names(self, prefix: str) -> list[str]:
+        """Structured array names ``prefix[1]``, ``prefix[2]``, ... present in the FMU."""
+        out, i = [], 1
+        while f"{prefix}[{i}]" in self.vars:
+            out.append(f"{prefix}[{i}]")
+            i += 1
+        return out
+
+    def set(self, values: dict) -> None:
+        for name, value in values.items():
+            if name not in self.vars:
+                raise CosimError(f"{self.name}: {self.path.name} has no variable {name!r} "
+                                 "(see INTERFACE.md for the contract)")
+            v = self.vars[name]
+            vr = [v.valueReference]
+            if v.type == "Real":
+                self.fmu.setReal(vr, [float(value)])
+            elif v.type == "Integer":
+                self.fmu.setInteger(vr, [int(value)])
+            elif v.type == "Boolean":
+                self.fmu.setBoolean(vr, [bool(value)])
+            else:
+                self.fmu.setString(vr, [str(value)])
+
+    def get_real(self, names) -> list[float]:
+        return self.fmu.getReal(self.vr(names))
+
+    def errors_since(self, n_messages: int) -> list[str]:
+        return [m for m in self.messages[n_messages:] if m.startswith(("[ERROR]", "[FATAL]", "[DISCARD]"))]
+
+    def close(self) -> None:
+        if self._instantiated:
+            self._instantiated = False
+            try:
+                self.fmu.terminate()
+            except Exception:  # noqa: BLE001 - best effort, freeing follows
+                pass
+            try:
+                self.fmu.freeInstance()
+            except Exception:  # noqa: BLE001
+                pass
+        if self._dir is not None:
+            shutil.rmtree(self._dir, ignore_errors=True)
+            self._dir = None
+
+
+# ----------------------------------------------------------------------------- rigid wire
+class RigidWire:
+    """In-process stand-in for Catenary.fmu: a rigid wire at the static contact-wire height.
+
+    ``z_wire(t) = h(x0 + v t)`` with ``h`` = :meth:`CatenaryModel.static_height`
+    of the same description and element length, ``v_wire = h'(x) v`` (derivative
+    of the Hermite interpolation).  The contact force does not move the wire;
+    probes read the static height, ``uplift_max`` stays 0.
+    """
+
+    def __init__(self, model, speed: float, x0: float, probe_x=()):
+        self.model = model
+        self.speed = float(speed)
+        self.x0 = float(x0)
+        self.probe_x = np.asarray(probe_x, dtype=float)
+        self.probe_z = np.asarray(model.static_height(self.probe_x), dtype=float) if self.probe_x.size else np.zeros(0)
+
+    def slope(self, x: float) -> float:
+        """``dh/dx`` at ``x`` (central difference of the C1 Hermite interpolation, 1e-5 m)."""
+        e = 1e-5
+        lo, hi = max(x - e, self.model.x_min), min(x + e, self.model.x_max)
+        h = self.model.static_height(np.asarray([lo, hi]))
+        return float((h[1] - h[0]) / (hi - lo))
+
+    def at(self, t: float) -> tuple[float, float, float]:
+        """``(x, z_wire, v_wire)`` at time ``t`` (from the start)."""
+        x = self.x0 + self.speed * t
+        x = min(max(x, self.model.x_min), self.model.x_max)
+        return x, float(self.model.static_height(np.asarray([x]))[0]), self.slope(x) * self.speed
+
+
+# ----------------------------------------------------------------------------- result
+@dataclass
+class CosimResult:
+    """Recorded time series of a run (SI units); row 0 is the initial state at ``t0``."""
+
+    t: np.ndarray
+    x: np.ndarray
+    F_contact: np.ndarray
+    z_wire: np.ndarray
+    v_wire: np.ndarray
+    z_head: np.ndarray
+    v_head: np.ndarray
+    uplift_max: np.ndarray
+    probe_x: np.ndarray
+    probe_z: np.ndarray  # (n, n_probes)
+    probe_v: np.ndarray  # (n, n_probes)
+    iterations: np.ndarray  # evaluations per step (1 = explicit); 0 in row 0
+    dt: float
+    n_steps: int  # completed steps
+    n_steps_planned: int
+    interrupted: bool = False
+    wall_time: float = 0.0
+    settings: dict = field(default_factory=dict)
+    log: list = field(default_factory=list)
+
+    COLUMNS = ("t", "x", "F_contact", "z_wire", "v_wire", "z_head", "v_head", "uplift_max")
+
+    @property
+    def complete(self) -> bool:
+        return self.n_steps == self.n_steps_planned and not self.interrupted
+
+    def table(self) -> tuple[list[str], np.ndarray]:
+        """Column names and the 2-D array written by :meth:`to_csv`."""
+        cols = list(self.COLUMNS)
+        data = [getattr(self, c) for c in self.COLUMNS]
+        for i in range(self.probe_x.size):
+            cols += [f"probe_z[{i + 1}]", f"probe_v[{i + 1}]"]
+            data += [self.probe_z[:, i], self.probe_v[:, i]]
+        cols.append("iterations")
+        data.append(self.iterations.astype(float))
+        return cols, np.column_stack(data)
+
+    def to_csv(self, path) -> Path:
+        """Write ``timeseries.csv`` (header line with the probe positions as a comment)."""
+        path = Path(path)
+        cols, data = self.table()
+        header = "# probe_x [m] = " + ", ".join(f"{x:g}" for x in self.probe_x) + "\n" + ",".join(cols)
+        np.savetxt(path, data, delimiter=",", header=header, comments="", fmt="%.10g")
+        return path
+
+
+# ----------------------------------------------------------------------------- orchestrator
+class Cosimulation:
+    """Pantograph.fmu + Catenary.fmu (or a rigid wire) at a fixed step.
+
+    Parameters
+    ----------
+    scenario : pantocat.scenario.Scenario
+        Validated run settings (speed, dt, coupling, parameters, probes).
+    pantograph_fmu : str or Path
+        The pantograph FMU (INTERFACE.md contract).
+    catenary_fmu : str or Path, optional
+        The catenary FMU; not needed with ``scenario.catenary.rigid``.
+    pantograph_values, catenary_values : dict, optional
+        Extra FMU parameter values by FMI name (override the scenario's; used by
+        tests to pass deliberately bad values).
+
+    Use :meth:`run` once; the FMUs are freed at its end (or with :meth:`close`).
+    """
+
+    def __init__(self, scenario, pantograph_fmu, catenary_fmu=None, pantograph_values=None,
+                 catenary_values=None):
+        self.scenario = sc = scenario
+        self.dt = float(sc.run.dt)
+        self.t0 = 0.0
+        self.n_steps = sc.run.n_steps
+        self.t_end = self.t0 + self.n_steps * self.dt
+        self.coupling = sc.run.coupling
+        self.iterative = bool(sc.run.iterative)
+        self.tol = float(sc.run.tol)
+        self.max_iterations = int(sc.run.max_iterations)
+        self.rigid = bool(sc.catenary.rigid)
+        if self.iterative and self.coupling != "gauss-seidel":
+            raise CosimError("run.iterative requires coupling = 'gauss-seidel' (the implicit step "
+                             "uses the Gauss–Seidel ordering)")
+        self._tmp = None
+        self.pan = None
+        self.cat = None
+        self.wire = None
+        self._stop = False
+        try:
+            self._setup(pantograph_fmu, catenary_fmu, pantograph_values or {}, catenary_values or {})
+        except BaseException:
+            self.close()
+            raise
+
+    # ------------------------------------------------------------------ set-up
+    def _config_path(self) -> str:
+        sc = self.scenario
+        if sc.catenary.n_spans is None:
+            return sc.catenary.config
+        from ..scenario import dump_toml
+
+        self._tmp = tempfile.mkdtemp(prefix="pantocat_cosim_")
+        path = Path(self._tmp) / "catenary.toml"
+        path.write_text(dump_toml(sc.description_data), encoding="utf-8")
+        return str(path)
+
+    def _log(self) -> list[str]:
+        out = []
+        for s in (self.cat, self.pan):
+            if s is not None:
+                out += s.messages
+        return out
+
+    def _check(self, slave: FmuSlave, n0: int, what: str) -> None:
+        errs = slave.errors_since(n0)
+        if errs:
+            raise CosimError(f"{slave.name}: {what} failed", log=errs)
+
+    def _setup(self, pantograph_fmu, catenary_fmu, pan_values, cat_values):
+        sc = self.scenario
+        self.probe_x = np.asarray(sc.output.probes, dtype=float)
+        # --------------------------------------------------------------- catenary
+        if self.rigid:
+            from ..catenary import CatenaryModel
+
+            model = CatenaryModel(sc.description(), element_length=sc.catenary.element_length)
+            self.probe_x = self.probe_x[:4]
+            self.wire = RigidWire(model, sc.run.speed, sc.run.x0, self.probe_x)
+        else:
+            if catenary_fmu is None:
+                raise CosimError("a Catenary FMU is needed unless catenary.rigid = true")
+            self.cat = cat = FmuSlave(catenary_fmu, "catenary")
+            probe_names = cat.names("probe_x")
+            self.probe_x = self.probe_x[:len(probe_names)]
+            values = {"config": self._config_path(), "speed": sc.run.speed, "x0": sc.run.x0,
+                      "scheme": sc.catenary.scheme, "alpha": sc.catenary.alpha,
+                      "element_length": sc.catenary.element_length}
+            for name, x in zip(probe_names, self.probe_x):
+                values[name] = float(x)
+            values.update(cat_values)
+            self._pz = cat.names("probe_z")[:self.probe_x.size]
+            self._pv = cat.names("probe_v")[:self.probe_x.size]
+            self._cat_out = cat.vr(["z_wire", "v_wire", "x_contact", "uplift_max"] + self._pz + self._pv)
+            self._cat_in = cat.vr(["F_contact"])
+            n0 = len(cat.messages)
+            cat.fmu.setupExperiment(startTime=self.t0, stopTime=self.t_end)
+            cat.set(values)
+            self._check(cat, n0, "setting the parameters")
+        # --------------------------------------------------------------- pantograph
+        self.pan = pan = FmuSlave(pantograph_fmu, "pantograph")
+        pvals = sc.pantograph.fmu_values()
+        pvals.update(pan_values)
+        n_masses = len(sc.pantograph.m)
+        if pan.has(f"m{n_masses + 1}") or not pan.has(f"m{n_masses}"):
+            raise CosimError(f"pantograph: the scenario has {n_masses} masses but {pan.path.name} does not "
+                             f"have exactly the parameters m1..m{n_masses}")
+        self._pan_out = pan.vr(["F_contact", "z_head", "v_head"])
+        self._pan_in = pan.vr(["z_wire", "v_wire"])
+        n0 = len(pan.messages)
+        pan.fmu.setupExperiment(startTime=self.t0, stopTime=self.t_end)
+        pan.set(pvals)
+        self._check(pan, n0, "setting the parameters")
+        # --------------------------------------------------------------- initialization
+        if self.cat is not None:
+            n0 = len(self.cat.messages)
+            self.cat.fmu.enterInitializationMode()
+            self.cat.fmu.exitInitializationMode()
+            self._check(self.cat, n0, "initialization")
+            out = self.cat.fmu.getReal(self._cat_out)
+        else:
+            x, z, v = self.wire.at(0.0)
+            out = [z, v, x, 0.0]
+        zw, vw = out[0], out[1]
+        n0 = len(pan.messages)
+        pan.fmu.enterInitializationMode()
+        pan.fmu.setReal(self._pan_in, [zw, vw])
+        pan.fmu.exitInitializationMode()
+        self._check(pan, n0, "initialization")
+        F, zh, vh = pan.fmu.getReal(self._pan_out)
+        if self.cat is not None:
+            self.cat.fmu.setReal(self._cat_in, [F])
+        self._init = (out, F, zh, vh)
+
+    # ------------------------------------------------------------------ stepping
+    def _cat_step(self, t: float, F: float) -> list[float]:
+        if self.cat is None:
+            x, z, v = self.wire.at(t + self.dt - self.t0)
+            return [z, v, x, 0.0]
+        self.cat.fmu.setReal(self._cat_in, [F])
+        self._do_step(self.cat, t)
+        return self.cat.fmu.getReal(self._cat_out)
+
+    def _pan_step(self, t: float, zw: float, vw: float) -> list[float]:
+        self.pan.fmu.setReal(self._pan_in, [zw, vw])
+        self._do_step(self.pan, t)
+        return self.pan.fmu.getReal(self._pan_out)
+
+    def _do_step(self, slave: FmuSlave, t: float) -> None:
+        from fmpy.fmi1 import FMICallException
+
+        n0 = len(slave.messages)
+        try:
+            slave.fmu.doStep(currentCommunicationPoint=t, communicationStepSize=self.dt)
+        except FMICallException as exc:
+            label = _LABELS[exc.status] if 0 <= exc.status < len(_LABELS) else str(exc.status)
+            raise CosimError(f"{slave.name}: fmi2DoStep at t = {t:.6g} s returned {label}",
+                             log=slave.messages[n0:] or slave.messages[-5:]) from None
+
+    def _states(self):
+        return [s.fmu.getFMUstate() for s in (self.cat, self.pan) if s is not None]
+
+    def _restore(self, states):
+        for s, st in zip([s for s in (self.cat, self.pan) if s is not None], states):
+            s.fmu.setFMUstate(st)
+
+    def _free_states(self, states):
+        for s, st in zip([s for s in (self.cat, self.pan) if s is not None], states):
+            try:
+                s.fmu.freeFMUstate(st)
+            except Exception:  # noqa: BLE001
+                pass
+
+    def _implicit_step(self, t: float, F_prev: float):
+        """One iterative (implicit) step; returns (cat outputs, pan outputs, evaluations)."""
+        states = self._states()
+        try:
+            Fk = F_prev
+            hist = []  # (F, r)
+            for k in range(self.max_iterations):
+                if k:
+                    self._restore(states)
+                cat_out = self._cat_step(t, Fk)
+                pan_out = self._pan_step(t, cat_out[0], cat_out[1])
+                r = pan_out[0] - Fk
+                if abs(r) < self.tol:
+                    return cat_out, pan_out, k + 1
+                hist.append((Fk, r))
+                J = None
+                if len(hist) >= 2:
+                    (F1, r1), (F2, r2) = hist[-2], hist[-1]
+                    if F2 != F1:
+                        J = (r2 - r1) / (F2 - F1)
+                    if J is not None and math.isfinite(J) and abs(J) > 1e-12:
+                        self._J = J
+                    else:
+                        J = None
+                elif self._J is not None:
+                    J = self._J
+                Fk = Fk - r / J if J is not None else Fk + 0.1 * r
+            raise CosimError(f"iterative coupling did not converge at t = {t:.6g} s: |dF| = {abs(r):.3g} N "
+                             f"> tol = {self.tol:g} N after {self.max_iterations} evaluations "
+                             "(raise run.max_iterations or tol, or reduce dt)", log=self._log()[-10:])
+        finally:
+            self._free_states(states)
+
+    def stop(self) -> None:
+        """Ask a running :meth:`run` to stop after the current step (thread/signal safe)."""
+        self._stop = True
+
+    def run(self, progress: bool | None = None, callback: Callable[[int, "Cosimulation"], None] | None = None
+            ) -> CosimResult:
+        """Run all steps; returns the :class:`CosimResult` (partial if interrupted).
+
+        Parameters
+        ----------
+        progress : bool, optional
+            tqdm progress bar; default: only when stderr is a terminal.
+        callback : callable, optional
+            ``callback(n, self)`` after each completed step ``n`` (1-based).
+        """
+        from tqdm import tqdm
+
+        if self.pan is None:
+            raise CosimError("this Cosimulation was closed; create a new one")
+        N = self.n_steps
+        n_rows = N + 1
+        npb = self.probe_x.size
+        t = np.full(n_rows, np.nan)
+        x = np.full(n_rows, np.nan)
+        F = np.full(n_rows, np.nan)
+        zw = np.full(n_rows, np.nan)
+        vw = np.full(n_rows, np.nan)
+        zh = np.full(n_rows, np.nan)
+        vh = np.full(n_rows, np.nan)
+        up = np.full(n_rows, np.nan)
+        pz = np.full((n_rows, npb), np.nan)
+        pv = np.full((n_rows, npb), np.nan)
+        its = np.zeros(n_rows, dtype=np.int32)
+
+        def record(i, ti, cat_out, pan_out, k):
+            t[i] = ti
+            zw[i], vw[i], x[i], up[i] = cat_out[0], cat_out[1], cat_out[2], cat_out[3]
+            if self.cat is not None:
+                pz[i] = cat_out[4:4 + npb]
+                pv[i] = cat_out[4 + npb:4 + 2 * npb]
+            else:
+                pz[i] = self.wire.probe_z
+                pv[i] = 0.0
+            F[i], zh[i], vh[i] = pan_out
+            its[i] = k
+
+        cat_out, F_cur, z_h, v_h = self._init
+        record(0, self.t0, cat_out, (F_cur, z_h, v_h), 0)
+        self._J = None
+        if progress is None:
+            progress = sys.stderr.isatty()
+        old_handler = None
+        if threading.current_thread() is threading.main_thread():
+            try:
+                old_handler = signal.signal(signal.SIGINT, lambda *_: self.stop())
+            except (ValueError, OSError):
+                old_handler = None
+        interrupted = False
+        done = 0
+        bar = tqdm(total=N, disable=not progress, unit="step", mininterval=0.5, leave=False,
+                   desc=f"{self.scenario.name}"[:40])
+        wall0 = time.perf_counter()
+        error = None
+        try:
+            for n in range(N):
+                if self._stop:
+                    interrupted = True
+                    break
+                tn = self.t0 + n * self.dt
+                t_next = self.t0 + (n + 1) * self.dt
+                if self.iterative:
+                    c_out, p_out, k = self._implicit_step(tn, F_cur)
+                elif self.coupling == "gauss-seidel":
+                    c_out = self._cat_step(tn, F_cur)
+                    p_out = self._pan_step(tn, c_out[0], c_out[1])
+                    k = 1
+                else:  # jacobi: both from the values at t_n
+                    z_old, v_old = zw[n], vw[n]
+                    c_out = self._cat_step(tn, F_cur)
+                    p_out = self._pan_step(tn, z_old, v_old)
+                    k = 1
+                record(n + 1, t_next, c_out, p_out, k)
+                F_cur = p_out[0]
+                done = n + 1
+                bar.update(1)
+                if callback is not None:
+                    callback(done, self)
+            if self._stop and done < N:
+                interrupted = True
+        except KeyboardInterrupt:
+            interrupted = True
+        except CosimError as exc:
+            error = exc
+        finally:
+            bar.close()
+            if old_handler is not None:
+                signal.signal(signal.SIGINT, old_handler)
+            wall = time.perf_counter() - wall0
+            log = self._log()
+            self.close()
+        m = done + 1
+        result = CosimResult(
+            t=t[:m], x=x[:m], F_contact=F[:m], z_wire=zw[:m], v_wire=vw[:m], z_head=zh[:m], v_head=vh[:m],
+            uplift_max=up[:m], probe_x=self.probe_x.copy(), probe_z=pz[:m], probe_v=pv[:m], iterations=its[:m],
+            dt=self.dt, n_steps=done, n_steps_planned=N, interrupted=interrupted, wall_time=wall,
+            settings={"coupling": self.coupling, "iterative": self.iterative, "tol": self.tol,
+                      "max_iterations": self.max_iterations, "rigid": self.rigid, "dt": self.dt,
+                      "t0": self.t0, "t_end": self.t_end},
+            log=log)
+        if error is not None:
+            error.result = result
+            raise error
+        return result
+
+    def close(self) -> None:
+        """Terminate and free the FMUs (idempotent)."""
+        for s in (self.pan, self.cat):
+            if s is not None:
+                s.close()
+        self.pan = self.cat = None
+        if self._tmp is not None:
+            shutil.rmtree(self._tmp, ignore_errors=True)
+            self._tmp = None
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.close()
+
+
+def run_scenario(scenario, fmus: dict | None = None, progress: bool | None = None, **kwargs) -> CosimResult:
+    """Run a scenario through the FMUs; ``fmus = {"Pantograph": path, "Catenary": path}``.
+
+    Without ``fmus`` the FMUs are built (or reused when up to date) with the
+    repository's ``build.py`` (:func:`pantocat.cli.ensure_fmus`).
+    """
+    if fmus is None:
+        from ..cli import ensure_fmus
+
+        fmus = ensure_fmus()
+    sim = Cosimulation(scenario, fmus["Pantograph"], fmus.get("Catenary"), **kwargs)
+    return sim.run(progress=progress)
+
+
+# ----------------------------------------------------------------------------- stability aids
+def one_step_compliance(model, dt: float, x: float, scheme: str = "hht", alpha: float = -0.1) -> float:
+    """One-step point compliance ``C_w`` [m/N] of the FE catenary at ``x``.
+
+    The wire-height change at ``x`` after one step of length ``dt`` from the
+    static state when a force of 1 N acts at ``x`` (loads act at the end of the
+    step, as in Catenary.fmu), minus the unloaded step.  Linear part only
+    (computed with 1 N, far from dropper slackening).
+    """
+    dyn = model.dynamics(dt, scheme=scheme, alpha=alpha)
+    p = model.point(x)
+    s0 = dyn.get_state()
+    dyn.step_point(p, 0.0)
+    z0 = dyn.height_at(p)
+    dyn.set_state(s0)
+    dyn.step_point(p, 1.0)
+    return float(dyn.height_at(p) - z0)
+
+
+def explicit_loop_gain(kc: float, dt: float, compliance: float, m_head: float) -> float:
+    """Force feedback factor ``G = kc (1 - s) C_w`` of explicit Gauss–Seidel (module docstring).
+
+    ``s = 1 - cos(w_c dt)`` (clipped to [0, 1]) with ``w_c = sqrt(kc/m_head)``
+    is the share of a held wire step the head follows within one step.
+    """
+    wc = math.sqrt(kc / m_head)
+    s = min(max(1.0 - math.cos(wc * dt), 0.0), 1.0)
+    return kc * (1.0 - s) * compliance

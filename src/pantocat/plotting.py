@@ -1,0 +1,132 @@
+"""PNG plots of a co-simulation run (matplotlib, Agg backend; imported lazily by the CLI).
+
+Each function takes a :class:`pantocat.cosim.CosimResult` (and the statistics
+where needed), writes one PNG and returns its path.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+__all__ = ["plot_all", "plot_contact_force", "plot_spectrum", "plot_uplift", "plot_head_trajectory"]
+
+
+def _plt():
+    import matplotlib
+
+    matplotlib.use("Agg", force=True)
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def _section(result, section):
+    xs, xe = section
+    return (result.x >= xs) & (result.x <= xe)
+
+
+def plot_contact_force(result, stats, filtered, section, path, title="") -> Path:
+    """Contact force along x: raw, 0–20 Hz filtered, Fm and Fm ± 3σ (thesis Fig. 2.5 style)."""
+    plt = _plt()
+    fig, ax = plt.subplots(figsize=(10, 4.5))
+    ax.plot(result.x, result.F_contact, lw=0.5, color="0.65", label="raw")
+    ax.plot(result.x, filtered, lw=1.3, color="tab:blue", label="filtered (0–20 Hz)")
+    xs, xe = section
+    ax.hlines([stats.Fm], xs, xe, colors="k", lw=1.0, label=f"Fm = {stats.Fm:.1f} N")
+    ax.hlines([stats.Fm_plus_3sigma, stats.Fm_minus_3sigma], xs, xe, colors="tab:red", linestyles="--", lw=1.0,
+              label=f"Fm ± 3σ (σ = {stats.sigma:.1f} N)")
+    ax.axvspan(xs, xe, color="tab:green", alpha=0.06, label="analysis section")
+    ax.set_xlabel("pantograph position x [m]")
+    ax.set_ylabel("contact force [N]")
+    ax.set_title(title or "Contact force")
+    ax.grid(alpha=0.3)
+    ax.legend(loc="upper right", fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return Path(path)
+
+
+def amplitude_spectrum(signal, fs: float):
+    """Single-sided amplitude spectrum of ``signal - mean`` (amplitude of each sine, N)."""
+    s = np.asarray(signal, dtype=float)
+    s = s - s.mean()
+    n = s.size
+    A = np.abs(np.fft.rfft(s)) * 2.0 / n
+    A[0] /= 2.0
+    return np.fft.rfftfreq(n, 1.0 / fs), A
+
+
+def plot_spectrum(result, section, path, lowpass_hz=20.0, speed=None, title="") -> Path:
+    """Amplitude spectrum of the raw contact force over the analysis section."""
+    plt = _plt()
+    m = _section(result, section)
+    f, A = amplitude_spectrum(result.F_contact[m], 1.0 / result.dt)
+    fig, ax = plt.subplots(figsize=(9, 4))
+    ax.plot(f[1:], A[1:], lw=0.8)
+    ax.axvline(lowpass_hz, color="tab:red", ls="--", lw=1, label=f"{lowpass_hz:g} Hz low-pass")
+    ax.set_xlim(0, min(f[-1], 200.0))
+    ax.set_xlabel("frequency [Hz]" + (f"   (spatial: f / {speed:.1f} m/s)" if speed else ""))
+    ax.set_ylabel("amplitude [N]")
+    ax.set_title(title or "Contact-force amplitude spectrum (analysis section, raw)")
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return Path(path)
+
+
+def plot_uplift(result, span, path, title="") -> Path:
+    """Contact-wire height at the probes (supports marked) and the largest support uplift so far."""
+    plt = _plt()
+    fig, ax = plt.subplots(figsize=(10, 4.5))
+    for i, xp in enumerate(result.probe_x):
+        at_support = span and abs(xp / span - round(xp / span)) < 1e-6
+        ax.plot(result.x, 1e3 * result.probe_z[:, i], lw=1.2 if at_support else 0.7,
+                ls="-" if at_support else ":",
+                label=f"probe {i + 1} at x = {xp:g} m{' (support)' if at_support else ''}")
+        ax.axvline(xp, color="0.8", lw=0.6)
+    ax.plot(result.x, 1e3 * result.uplift_max, color="k", lw=1.5, label="largest uplift so far at the analysed supports")
+    ax.set_xlabel("pantograph position x [m]")
+    ax.set_ylabel("contact-wire height / uplift [mm]")
+    ax.set_title(title or "Contact-wire uplift")
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8, loc="upper left")
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return Path(path)
+
+
+def plot_head_trajectory(result, path, title="") -> Path:
+    """Pantograph head height and contact-wire height at the contact point along x."""
+    plt = _plt()
+    fig, ax = plt.subplots(figsize=(10, 4.5))
+    ax.plot(result.x, 1e3 * result.z_wire, lw=1.0, label="contact wire at the contact point")
+    ax.plot(result.x, 1e3 * result.z_head, lw=1.0, ls="--", label="pantograph head")
+    ax.set_xlabel("pantograph position x [m]")
+    ax.set_ylabel("height [mm] (0 = static height at the supports)")
+    ax.set_title(title or "Pantograph head trajectory")
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return Path(path)
+
+
+def plot_all(result, stats, filtered, scenario, out_dir) -> list[Path]:
+    """All four PNGs of a run into ``out_dir``; returns their paths."""
+    out = Path(out_dir)
+    section = (scenario.analysis.x_start, scenario.analysis.x_end)
+    name = scenario.name
+    return [
+        plot_contact_force(result, stats, filtered, section, out / "contact_force.png", f"Contact force — {name}"),
+        plot_spectrum(result, section, out / "spectrum.png", scenario.analysis.lowpass_hz, scenario.run.speed,
+                      f"Contact-force amplitude spectrum — {name}"),
+        plot_uplift(result, scenario.span, out / "uplift.png", f"Contact-wire uplift — {name}"),
+        plot_head_trajectory(result, out / "head_trajectory.png", f"Pantograph head — {name}"),
+    ]

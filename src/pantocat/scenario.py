@@ -1,0 +1,560 @@
+"""Scenario files: one TOML file describes one pantograph–catenary co-simulation run.
+
+Format (SI units unless the key says otherwise; every key is optional unless
+marked *required*; unknown keys, wrong types and out-of-range values are all
+reported together in one :class:`pantocat.errors.ValidationError`, each line
+naming the field and its allowed range)::
+
+    name = "EN 50318 reference, 320 km/h"   # free text
+
+    [run]
+    speed_kmh = 320.0        # km/h, (0, 600]      -- or speed = 88.9 (m/s); exactly one (required)
+    x0 = 0.0                 # m, pantograph start position, in [0, line length)
+    distance = 540.0         # m, > 0: run until x0 + distance  -- or duration (s); at most one;
+    end_margin = 5.0         # m, >= 0: with neither, run until (line end - end_margin)
+    dt = 1e-3                # s, (0, 0.01]: fixed communication step
+    coupling = "gauss-seidel"  # "gauss-seidel" (catenary first) | "jacobi"
+    iterative = false        # true: implicit coupling by rollback + quasi-Newton on F_contact
+    tol = 1e-3               # N, > 0: iterative-mode tolerance on |dF_contact|
+    max_iterations = 20      # integer in [2, 200]: iterative-mode cap per step
+
+    [catenary]
+    config = ""              # catenary description TOML, relative to this file; "" = built-in reference
+    n_spans = 10             # integer in [1, 200]: overrides the description's layout.n_spans
+    element_length = 0.25    # m, (0, span]
+    scheme = "hht"           # "hht" | "newmark"
+    alpha = -0.1             # HHT-alpha in [-1/3, 0]
+    rigid = false            # true: rigid wire at the static contact-wire height (verification)
+
+    [pantograph]             # default: thesis Table 2.1 (EN 50318)
+    m = [20.0, 10.0, 6.0]    # kg, each > 0   (frame ... head)
+    k = [160.0, 15500.0, 7000.0]  # N/m, each > 0
+    d = [100.0, 0.1, 45.0]   # N s/m, each >= 0
+    F0 = 169.0               # N, (0, 1000]: static uplift force
+    kc = 50e3                # N/m, (0, 1e9]: contact stiffness
+    dc = 0.0                 # N s/m, >= 0: contact damping
+
+    [analysis]
+    x_start = 110.0          # m: analysed section (default: the central spans, two spans
+    x_end = 440.0            # m   away from both ends; one span for fewer than 5 spans)
+    lowpass_hz = 20.0        # Hz, > 0 (EN 50317 0-20 Hz band)
+    filter_order = 6         # integer in [1, 12]: Butterworth order of one pass (zero phase)
+
+    [output]
+    dir = "results/<scenario file stem>"   # relative to the current directory
+    plots = true
+    probes = [247.5, 275.0, 302.5, 330.0]  # m, up to 4 contact-wire monitoring points
+
+Relative ``config`` paths are resolved against the scenario file's folder.
+:func:`load_scenario` also loads and validates the catenary description, so
+line-dependent checks (x0, the run length, the analysis section, the probes)
+are made against the real line.
+"""
+
+from __future__ import annotations
+
+import math
+import tomllib
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Any
+
+from .errors import Problems, ValidationError
+
+__all__ = [
+    "Scenario",
+    "RunSettings",
+    "CatenarySettings",
+    "PantographSettings",
+    "AnalysisSettings",
+    "OutputSettings",
+    "load_scenario",
+    "parse_scenario",
+    "dump_toml",
+]
+
+KMH = 1.0 / 3.6
+
+
+@dataclass
+class RunSettings:
+    speed: float  # m/s
+    x0: float = 0.0
+    t_end: float = 0.0  # s, resolved
+    dt: float = 1e-3
+    coupling: str = "gauss-seidel"
+    iterative: bool = False
+    tol: float = 1e-3
+    max_iterations: int = 20
+
+    @property
+    def n_steps(self) -> int:
+        """Number of communication steps ``round(t_end/dt)``."""
+        return int(round(self.t_end / self.dt))
+
+    @property
+    def speed_kmh(self) -> float:
+        return self.speed * 3.6
+
+
+@dataclass
+class CatenarySettings:
+    config: str = ""  # resolved absolute path, "" = built-in
+    n_spans: int | None = None
+    element_length: float = 0.25
+    scheme: str = "hht"
+    alpha: float = -0.1
+    rigid: bool = False
+
+
+@dataclass
+class PantographSettings:
+    m: list[float] = field(default_factory=lambda: [20.0, 10.0, 6.0])
+    k: list[float] = field(default_factory=lambda: [160.0, 15500.0, 7000.0])
+    d: list[float] = field(default_factory=lambda: [100.0, 0.1, 45.0])
+    F0: float = 169.0
+    kc: float = 50e3
+    dc: float = 0.0
+
+    def params(self):
+        """:class:`pantocat.pantograph.PantographParams` of these values."""
+        from .pantograph import PantographParams
+
+        return PantographParams(m=self.m, k=self.k, d=self.d, F0=self.F0)
+
+    def fmu_values(self) -> dict[str, float]:
+        """The Pantograph.fmu parameters ``m1..mN, k1..kN, d1..dN, F0, kc, dc``."""
+        out: dict[str, float] = {}
+        for name in ("m", "k", "d"):
+            for i, v in enumerate(getattr(self, name), start=1):
+                out[f"{name}{i}"] = float(v)
+        out.update(F0=self.F0, kc=self.kc, dc=self.dc)
+        return out
+
+
+@dataclass
+class AnalysisSettings:
+    x_start: float = 0.0
+    x_end: float = 0.0
+    lowpass_hz: float = 20.0
+    filter_order: int = 6
+
+
+@dataclass
+class OutputSettings:
+    dir: str = "results"
+    plots: bool = True
+    probes: list[float] = field(default_factory=list)
+
+
+@dataclass
+class Scenario:
+    """A validated scenario; see the module docstring for the file format."""
+
+    name: str
+    source: str
+    run: RunSettings
+    catenary: CatenarySettings
+    pantograph: PantographSettings
+    analysis: AnalysisSettings
+    output: OutputSettings
+    #: the catenary description data (TOML tables) with the n_spans override applied
+    description_data: dict = field(repr=False, default_factory=dict)
+
+    def description(self):
+        """The validated :class:`pantocat.catenary.CatenaryDescription` of this run."""
+        from .catenary import parse_description
+
+        return parse_description(self.description_data, source=self.catenary.config or "built-in reference catenary")
+
+    @property
+    def line_length(self) -> float:
+        lay = self.description_data["layout"]
+        return float(lay["n_spans"]) * float(lay["span"])
+
+    @property
+    def span(self) -> float:
+        return float(self.description_data["layout"]["span"])
+
+    def to_dict(self) -> dict:
+        """Plain-data form (for summary.json)."""
+        return {
+            "name": self.name,
+            "source": self.source,
+            "run": asdict(self.run) | {"speed_kmh": self.run.speed_kmh, "n_steps": self.run.n_steps},
+            "catenary": asdict(self.catenary) | {"line_length": self.line_length, "span": self.span},
+            "pantograph": asdict(self.pantograph),
+            "analysis": asdict(self.analysis),
+            "output": asdict(self.output),
+        }
+
+    def replace(self, **sections) -> "Scenario":
+        """A copy with settings changed, e.g. ``sc.replace(run={"dt": 5e-4})`` (not re-validated
+        against the file rules; for studies and tests)."""
+        import copy
+        import dataclasses
+
+        new = copy.deepcopy(self)
+        for sec, changes in sections.items():
+            obj = getattr(new, sec)
+            setattr(new, sec, dataclasses.replace(obj, **changes))
+        if "catenary" in sections and "n_spans" in sections["catenary"] and sections["catenary"]["n_spans"]:
+            new.description_data["layout"]["n_spans"] = int(sections["catenary"]["n_spans"])
+        return new
+
+
+# ----------------------------------------------------------------------------- checking
+def _num(p: Problems, path: str, v: Any, lo=None, hi=None, lo_open=False, hi_open=False, unit="") -> float | None:
+    rng = _range_text(lo, hi, lo_open, hi_open, unit)
+    if isinstance(v, bool) or not isinstance(v, (int, float)):
+        p.add(path, f"must be a number {rng}, got {type(v).__name__} {v!r}")
+        return None
+    v = float(v)
+    bad = not math.isfinite(v)
+    if lo is not None and (v < lo or (lo_open and v == lo)):
+        bad = True
+    if hi is not None and (v > hi or (hi_open and v == hi)):
+        bad = True
+    if bad:
+        p.add(path, f"must be {rng}, got {v:g}")
+        return None
+    return v
+
+
+def _range_text(lo, hi, lo_open, hi_open, unit) -> str:
+    u = f" {unit}" if unit else ""
+    if lo is not None and hi is not None:
+        return f"in {'(' if lo_open else '['}{lo:g}, {hi:g}{')' if hi_open else ']'}{u}"
+    if lo is not None:
+        return f"{'>' if lo_open else '>='} {lo:g}{u}"
+    if hi is not None:
+        return f"{'<' if hi_open else '<='} {hi:g}{u}"
+    return f"(finite{u})"
+
+
+def _int(p: Problems, path: str, v: Any, lo: int, hi: int) -> int | None:
+    if isinstance(v, bool) or not isinstance(v, int):
+        p.add(path, f"must be an integer in [{lo}, {hi}], got {type(v).__name__} {v!r}")
+        return None
+    if not lo <= v <= hi:
+        p.add(path, f"must be an integer in [{lo}, {hi}], got {v}")
+        return None
+    return v
+
+
+def _bool(p: Problems, path: str, v: Any) -> bool | None:
+    if not isinstance(v, bool):
+        p.add(path, f"must be true or false, got {type(v).__name__} {v!r}")
+        return None
+    return v
+
+
+def _str(p: Problems, path: str, v: Any, choices=None) -> str | None:
+    if not isinstance(v, str):
+        p.add(path, f"must be a string{' (' + ' | '.join(map(repr, choices)) + ')' if choices else ''}, "
+              f"got {type(v).__name__} {v!r}")
+        return None
+    if choices is not None and v not in choices:
+        p.add(path, f"must be one of {' | '.join(map(repr, choices))}, got {v!r}")
+        return None
+    return v
+
+
+def _numlist(p: Problems, path: str, v: Any, lo, lo_open, unit, max_len=None) -> list[float] | None:
+    if not isinstance(v, list) or not v:
+        p.add(path, f"must be a non-empty list of numbers {_range_text(lo, None, lo_open, False, unit)}, got {v!r}")
+        return None
+    if max_len is not None and len(v) > max_len:
+        p.add(path, f"must have at most {max_len} entries, got {len(v)}")
+        return None
+    out = [_num(p, f"{path}[{i}]", x, lo=lo, lo_open=lo_open, unit=unit) for i, x in enumerate(v)]
+    return None if any(x is None for x in out) else out
+
+
+_SECTIONS = {
+    "run": {"speed_kmh", "speed", "x0", "distance", "duration", "end_margin", "dt", "coupling", "iterative",
+            "tol", "max_iterations"},
+    "catenary": {"config", "n_spans", "element_length", "scheme", "alpha", "rigid"},
+    "pantograph": {"m", "k", "d", "F0", "kc", "dc"},
+    "analysis": {"x_start", "x_end", "lowpass_hz", "filter_order"},
+    "output": {"dir", "plots", "probes"},
+}
+_TOP_SCALARS = {"name"}
+
+COUPLINGS = ("gauss-seidel", "jacobi")
+SCHEMES = ("hht", "newmark")
+
+
+def _section(p: Problems, data: dict, name: str) -> dict:
+    sec = data.get(name, {})
+    if not isinstance(sec, dict):
+        p.add(name, f"must be a table [{name}], got {type(sec).__name__}")
+        return {}
+    for key in sec:
+        if key not in _SECTIONS[name]:
+            p.add(f"{name}.{key}", f"unknown key; allowed keys of [{name}]: {', '.join(sorted(_SECTIONS[name]))}")
+    return sec
+
+
+def parse_scenario(data: dict, source: str = "scenario", base_dir: str | Path = ".") -> Scenario:
+    """Validate the parsed TOML ``data`` of a scenario and return a :class:`Scenario`.
+
+    ``base_dir`` is the folder relative ``catenary.config`` paths are resolved
+    against.  Raises one :class:`~pantocat.errors.ValidationError` listing every
+    problem.
+    """
+    from .catenary import reference_data
+
+    p = Problems(source)
+    base_dir = Path(base_dir)
+    for key in data:
+        if key not in _SECTIONS and key not in _TOP_SCALARS:
+            p.add(key, f"unknown key or table; allowed: {', '.join(sorted(_TOP_SCALARS | set(_SECTIONS)))}")
+    name = data.get("name", Path(source).stem)
+    if not isinstance(name, str):
+        p.add("name", f"must be a string, got {type(name).__name__}")
+        name = str(name)
+
+    # ---------------------------------------------------------------- [catenary]
+    cs = _section(p, data, "catenary")
+    cat = CatenarySettings()
+    desc_data = None
+    if "config" in cs:
+        cfg = _str(p, "catenary.config", cs["config"])
+        if cfg is not None and cfg.strip():
+            path = Path(cfg)
+            if not path.is_absolute():
+                path = (base_dir / path).resolve()
+            cat.config = str(path)
+            if not path.is_file():
+                p.add("catenary.config", f"file not found: {str(path)!r} (relative paths are resolved "
+                      "against the scenario file's folder)")
+            else:
+                try:
+                    desc_data = tomllib.loads(path.read_text(encoding="utf-8"))
+                except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
+                    p.add("catenary.config", f"{str(path)!r} is not valid TOML: {exc}")
+    if not cat.config:
+        desc_data = reference_data()
+    if "n_spans" in cs:
+        cat.n_spans = _int(p, "catenary.n_spans", cs["n_spans"], 1, 200)
+    if "element_length" in cs:
+        v = _num(p, "catenary.element_length", cs["element_length"], lo=0.0, hi=5.0, lo_open=True, unit="m")
+        cat.element_length = v if v is not None else cat.element_length
+    if "scheme" in cs:
+        cat.scheme = _str(p, "catenary.scheme", cs["scheme"], SCHEMES) or cat.scheme
+    if "alpha" in cs:
+        v = _num(p, "catenary.alpha", cs["alpha"], lo=-1.0 / 3.0, hi=0.0)
+        cat.alpha = v if v is not None else cat.alpha
+    if "rigid" in cs:
+        v = _bool(p, "catenary.rigid", cs["rigid"])
+        cat.rigid = bool(v)
+
+    span = length = None
+    desc = None
+    if desc_data is not None:
+        if cat.n_spans is not None and isinstance(desc_data.get("layout"), dict):
+            desc_data["layout"]["n_spans"] = cat.n_spans
+        from .catenary import parse_description
+
+        try:
+            desc = parse_description(desc_data, source=cat.config or "built-in reference catenary")
+        except ValidationError as exc:
+            for line in exc.problems:
+                p.add("catenary.config", f"bad catenary description: {line}")
+        if desc is not None:
+            span, length = desc.span, desc.length
+            if cat.element_length > span:
+                p.add("catenary.element_length", f"must be in (0, {span:g}] m (the span), got {cat.element_length:g}")
+
+    # ---------------------------------------------------------------- [run]
+    rs = _section(p, data, "run")
+    speed = None
+    if "speed_kmh" in rs and "speed" in rs:
+        p.add("run.speed", "give either speed_kmh (km/h) or speed (m/s), not both")
+    elif "speed_kmh" in rs:
+        v = _num(p, "run.speed_kmh", rs["speed_kmh"], lo=0.0, hi=600.0, lo_open=True, unit="km/h")
+        speed = None if v is None else v * KMH
+    elif "speed" in rs:
+        speed = _num(p, "run.speed", rs["speed"], lo=0.0, hi=600.0 * KMH, lo_open=True, unit="m/s")
+    else:
+        p.add("run.speed_kmh", "required: the pantograph speed, speed_kmh (km/h) or speed (m/s)")
+    run = RunSettings(speed=speed if speed is not None else 1.0)
+    if "dt" in rs:
+        v = _num(p, "run.dt", rs["dt"], lo=0.0, hi=0.01, lo_open=True, unit="s")
+        run.dt = v if v is not None else run.dt
+    if "x0" in rs:
+        v = _num(p, "run.x0", rs["x0"], lo=0.0, unit="m")
+        run.x0 = v if v is not None else run.x0
+    if "coupling" in rs:
+        run.coupling = _str(p, "run.coupling", rs["coupling"], COUPLINGS) or run.coupling
+    if "iterative" in rs:
+        run.iterative = bool(_bool(p, "run.iterative", rs["iterative"]))
+    if "tol" in rs:
+        v = _num(p, "run.tol", rs["tol"], lo=0.0, lo_open=True, unit="N")
+        run.tol = v if v is not None else run.tol
+    if "max_iterations" in rs:
+        v = _int(p, "run.max_iterations", rs["max_iterations"], 2, 200)
+        run.max_iterations = v if v is not None else run.max_iterations
+    end_margin = 5.0
+    if "end_margin" in rs:
+        v = _num(p, "run.end_margin", rs["end_margin"], lo=0.0, unit="m")
+        end_margin = v if v is not None else end_margin
+    distance = None
+    if "distance" in rs and "duration" in rs:
+        p.add("run.distance", "give either distance (m) or duration (s), not both")
+    elif "distance" in rs:
+        distance = _num(p, "run.distance", rs["distance"], lo=0.0, lo_open=True, unit="m")
+    elif "duration" in rs:
+        d = _num(p, "run.duration", rs["duration"], lo=0.0, lo_open=True, unit="s")
+        if d is not None and speed is not None:
+            distance = d * speed
+    if length is not None and speed is not None:
+        if not 0.0 <= run.x0 < length:
+            p.add("run.x0", f"must be in [0, {length:g}) m (the line), got {run.x0:g}")
+        elif distance is None and "distance" not in rs and "duration" not in rs:
+            distance = length - end_margin - run.x0
+            if distance <= 0:
+                p.add("run.end_margin", f"leaves nothing to run: x0 = {run.x0:g} m, line length {length:g} m")
+                distance = None
+        elif distance is not None and run.x0 + distance > length + 1e-9:
+            key = "run.distance" if "distance" in rs else "run.duration"
+            p.add(key, f"the pantograph would reach x = {run.x0 + distance:g} m, beyond the line end "
+                  f"{length:g} m (at most {length - run.x0:g} m or {(length - run.x0) / speed:g} s from x0)")
+    if distance is not None and speed is not None:
+        run.t_end = distance / speed
+        if run.t_end < run.dt:
+            p.add("run.distance", f"the run ({run.t_end:g} s) is shorter than one step dt = {run.dt:g} s")
+        # whole number of steps: t_end = n dt
+        run.t_end = max(1, int(round(run.t_end / run.dt))) * run.dt
+
+    # ---------------------------------------------------------------- [pantograph]
+    ps = _section(p, data, "pantograph")
+    pan = PantographSettings()
+    lists = {}
+    for key, lo_open, unit in (("m", True, "kg"), ("k", True, "N/m"), ("d", False, "N s/m")):
+        if key in ps:
+            v = _numlist(p, f"pantograph.{key}", ps[key], 0.0, lo_open, unit, max_len=20)
+            if v is not None:
+                setattr(pan, key, v)
+                lists[key] = v
+    if len({len(pan.m), len(pan.k), len(pan.d)}) != 1:
+        p.add("pantograph.m", f"m, k and d must have the same length N (masses), got {len(pan.m)}, {len(pan.k)}, "
+              f"{len(pan.d)}")
+    for key, lo, hi, lo_open, unit in (("F0", 0.0, 1000.0, True, "N"), ("kc", 0.0, 1e9, True, "N/m"),
+                                       ("dc", 0.0, 1e6, False, "N s/m")):
+        if key in ps:
+            v = _num(p, f"pantograph.{key}", ps[key], lo=lo, hi=hi, lo_open=lo_open, unit=unit)
+            if v is not None:
+                setattr(pan, key, v)
+
+    # ---------------------------------------------------------------- [analysis]
+    an_s = _section(p, data, "analysis")
+    an = AnalysisSettings()
+    if length is not None:
+        ns = int(desc.n_spans)
+        m = 2 if ns >= 5 else 1 if ns >= 3 else 0
+        an.x_start, an.x_end = m * span, (ns - m) * span
+    for key in ("x_start", "x_end"):
+        if key in an_s:
+            v = _num(p, f"analysis.{key}", an_s[key], lo=0.0, unit="m")
+            if v is not None:
+                setattr(an, key, v)
+    if "lowpass_hz" in an_s:
+        v = _num(p, "analysis.lowpass_hz", an_s["lowpass_hz"], lo=0.0, hi=1000.0, lo_open=True, unit="Hz")
+        an.lowpass_hz = v if v is not None else an.lowpass_hz
+    if "filter_order" in an_s:
+        v = _int(p, "analysis.filter_order", an_s["filter_order"], 1, 12)
+        an.filter_order = v if v is not None else an.filter_order
+    if an.lowpass_hz >= 0.5 / run.dt:
+        p.add("analysis.lowpass_hz", f"must be below the Nyquist frequency 1/(2 dt) = {0.5 / run.dt:g} Hz, "
+              f"got {an.lowpass_hz:g}")
+    if length is not None and speed is not None:
+        x_run_end = run.x0 + run.t_end * speed
+        if not an.x_start < an.x_end:
+            p.add("analysis.x_start", f"must be < analysis.x_end, got [{an.x_start:g}, {an.x_end:g}] m")
+        elif not (run.x0 <= an.x_start and an.x_end <= x_run_end + 1e-6):
+            p.add("analysis.x_end", f"the analysed section [{an.x_start:g}, {an.x_end:g}] m must lie within the "
+                  f"run [{run.x0:g}, {x_run_end:g}] m")
+
+    # ---------------------------------------------------------------- [output]
+    os_ = _section(p, data, "output")
+    out = OutputSettings(dir=str(Path("results") / Path(source).stem))
+    if "dir" in os_:
+        v = _str(p, "output.dir", os_["dir"])
+        if v is not None and not v.strip():
+            p.add("output.dir", "must not be empty")
+        elif v is not None:
+            out.dir = v
+    if "plots" in os_:
+        out.plots = bool(_bool(p, "output.plots", os_["plots"]))
+    if length is not None:
+        out.probes = default_probes(desc.n_spans, span)
+    if "probes" in os_:
+        v = _numlist(p, "output.probes", os_["probes"], 0.0, False, "m", max_len=4)
+        if v is not None:
+            if length is not None:
+                for i, x in enumerate(v):
+                    if x > length:
+                        p.add(f"output.probes[{i}]", f"must be in [0, {length:g}] m (the line), got {x:g}")
+            out.probes = v + out.probes[len(v):]
+    p.raise_if_any()
+    return Scenario(name=name, source=source, run=run, catenary=cat, pantograph=pan, analysis=an,
+                    output=out, description_data=desc_data)
+
+
+def default_probes(n_spans: int, span: float) -> list[float]:
+    """Four probes around the middle of the line: midspan, support, midspan, support."""
+    mid = n_spans // 2
+    length = n_spans * span
+    return [min(max(x, 0.0), length) for x in ((mid - 0.5) * span, mid * span, (mid + 0.5) * span, (mid + 1) * span)]
+
+
+def load_scenario(path: str | Path) -> Scenario:
+    """Load and validate a scenario TOML file (module docstring for the format).
+
+    Raises
+    ------
+    ValidationError
+        Missing/unreadable file, invalid TOML, or any bad key (all listed at once).
+    """
+    path = Path(path)
+    if not path.is_file():
+        raise ValidationError([f"scenario: file not found: {str(path)!r}"], str(path))
+    try:
+        data = tomllib.loads(path.read_text(encoding="utf-8"))
+    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
+        raise ValidationError([f"not valid TOML: {exc}"], str(path)) from None
+    return parse_scenario(data, source=str(path), base_dir=path.resolve().parent)
+
+
+# ----------------------------------------------------------------------------- TOML out
+def _toml_value(v: Any) -> str:
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    if isinstance(v, int):
+        return str(v)
+    if isinstance(v, float):
+        return repr(v) if math.isfinite(v) else ("nan" if math.isnan(v) else ("inf" if v > 0 else "-inf"))
+    if isinstance(v, str):
+        return '"' + v.replace("\\", "\\\\").replace('"', '\\"').replace("\n", "\\n") + '"'
+    if isinstance(v, (list, tuple)):
+        return "[" + ", ".join(_toml_value(x) for x in v) + "]"
+    raise TypeError(f"cannot write {type(v).__name__} to TOML")
+
+
+def dump_toml(data: dict) -> str:
+    """Minimal TOML writer for description-like data (scalars, lists, tables, arrays of tables)."""
+    lines = []
+    for k, v in data.items():
+        if not isinstance(v, dict) and not (isinstance(v, list) and v and all(isinstance(x, dict) for x in v)):
+            lines.append(f"{k} = {_toml_value(v)}")
+    for k, v in data.items():
+        if isinstance(v, dict):
+            lines.append(f"\n[{k}]")
+            lines.extend(f"{kk} = {_toml_value(vv)}" for kk, vv in v.items())
+        elif isinstance(v, list) and v and all(isinstance(x, dict) for x in v):
+            for item in v:
+                lines.append(f"\n[[{k}]]")
+                lines.extend(f"{kk} = {_toml_value(vv)}" for kk, vv in item.items())
+    return "\n".join(lines) + "\n"
