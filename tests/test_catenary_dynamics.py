@@ -99,3 +99,30 @@ def test_energy_of_undamped_catenary_is_conserved_by_newmark():
         sim.step()
     assert sim.links.total_iterations == 0
     assert energy() == pytest.approx(e0, rel=1e-9)
+
+
+@pytest.mark.parametrize("end, reflects", [("absorbing", False), ("pinned", True)])
+def test_absorbing_end_does_not_reflect_string_waves(end, reflects):
+    """A dashpot sqrt(T mu) at a free end matches the string impedance (R = 0, cf. eq. 4.78)."""
+    from pantocat.catenary import single_wire_description
+
+    m = CatenaryModel(single_wire_description(100.0, 22e3, 1.35, 1e-6, end=end), element_length=0.25, gravity=0.0)
+    dt = 2e-4
+    sim = m.dynamics(dt, scheme="newmark")
+    c = math.sqrt(22e3 / 1.35)
+    width = 0.02  # s, Hann pulse
+    v80 = []
+    for i in range(1, int(0.75 / dt)):
+        t = i * dt
+        F = 100.0 * math.sin(math.pi * t / width) ** 2 if t < width else 0.0
+        sim.step([50.0], [F])
+        v80.append(float(sim.wire_velocity(80.0)))
+    v80 = np.abs(np.array(v80))
+    t = dt * np.arange(1, len(v80) + 1)
+    incident = v80[(t > 30 / c) & (t < 30 / c + 2 * width)].max()
+    reflected = v80[(t > 70 / c) & (t < 70 / c + 2 * width)].max()
+    assert incident == pytest.approx(c * 100.0 / (2 * 22e3), rel=0.05)  # string: peak velocity c F / (2 T)
+    if reflects:
+        assert reflected > 0.9 * incident
+    else:
+        assert reflected < 2e-3 * incident

@@ -106,25 +106,32 @@ class CatenaryModel:
             f_wire[w][0::2] -= lumps[w] * self.gravity
 
         # ---- end conditions -------------------------------------------------------------------
+        # An absorbing end stands for the wire continuing beyond the model: its height is
+        # held at the registration level in the static solve only, and is free (with the
+        # dashpot) in the dynamics.
         self.end_dashpots = []  # (global dof, c)
-        fixed_local = []
-        fixed_global = []
+        fixed_local = []  # static: (local rows, prescribed values) per wire
+        fixed_global = []  # dynamic: removed DOFs
         for w, wire in enumerate(desc.wires):
-            rows, vals = [], []
+            rows, vals, dyn = [], [], []
             z_end = 0.0 if w == CW else desc.encumbrance
             for node, kind in ((0, wire.end_left), (mesh.n_nodes - 1, wire.end_right)):
-                if kind in ("pinned", "clamped"):
+                if kind in ("pinned", "clamped", "absorbing"):
                     rows.append(2 * node)
                     vals.append(z_end)
+                    if kind != "absorbing":
+                        dyn.append(2 * node)
                 if kind == "clamped":
                     rows.append(2 * node + 1)
                     vals.append(0.0)
+                    dyn.append(2 * node + 1)
                 if kind == "absorbing":
                     self.end_dashpots.append((int(mesh.dof(node, w, 0)), wire.impedance))
             rows = np.array(rows, dtype=int)
             fixed_local.append((rows, np.array(vals, dtype=float)))
-            fixed_global.append(wire_dofs[w][rows])
+            fixed_global.append(wire_dofs[w][np.array(dyn, dtype=int)])
         fixed_global = np.concatenate(fixed_global) if fixed_global else np.zeros(0, int)
+        self._static_fixed = np.concatenate([wire_dofs[w][fixed_local[w][0]] for w in range(nw)])
 
         # ---- static state (form-finding) ------------------------------------------------------
         sup_nodes_cw = self.support_nodes if sup[CW].stiffness > 0 else np.zeros(0, int)
@@ -373,13 +380,17 @@ class CatenaryModel:
             z_rest = self.static.z[d] + Fs / k
             f[d] += k * z_rest
         zs = self.static.z
+        # statically prescribed DOFs (pinned/clamped ends, and absorbing ends whose static
+        # reaction acts as a constant pre-force in the dynamics)
+        held = np.zeros(n, dtype=bool)
+        held[self._static_fixed] = True
+        free = ~held
         r = self.K_full @ zs - f
-        res = np.linalg.norm(r[self.free]) / np.linalg.norm(f[self.free])
-        # re-solve from scratch with prescribed values at fixed dofs
-        fixed = ~self.free
-        rhs = f[self.free] - self.K_full[self.free][:, fixed] @ zs[fixed]
+        res = np.linalg.norm(r[free]) / np.linalg.norm(f[free])
+        # re-solve from scratch with the prescribed values
+        rhs = f[free] - self.K_full[free][:, held] @ zs[held]
         z = zs.copy()
-        z[self.free] = splu(self.K.tocsc()).solve(rhs)
+        z[free] = splu(self.K_full[free][:, free].tocsc()).solve(rhs)
         return float(res), z
 
     def static_response(self, x_loads, f_loads, max_iterations: int = 100) -> np.ndarray:
