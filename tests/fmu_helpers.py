@@ -201,43 +201,84 @@ def _isolated_main(argjson: str) -> None:  # pragma: no cover - runs in the subp
 
 
 # ------------------------------------------------------------------------ libcosimpy
-def run_libcosim(fmu_path, start_values=None, inputs_per_step=None, n_steps=10, h=1e-3,
-                 outputs=()) -> dict:
-    """Run one FMU with libcosimpy (libcosim's C++ master, FMU loaded in this process).
+def run_libcosim(slaves, n_steps, h=1e-3, initial=None, connections=(), inputs=None,
+                 outputs=(), timeout=300) -> dict:
+    """Run FMUs with libcosimpy (libcosim's C++ master) in a *subprocess*.
 
-    ``inputs_per_step(i) -> {name: value}`` gives input values applied before step i
-    (through an override manipulator).  Returns ``{"ok": bool, "values": [[...] per
-    step after stepping], "status": str}``.
+    ``slaves``: ``{instance_name: fmu_path}``; variables are named
+    ``"instance.variable"``.  ``initial``: ``{"inst.var": value}`` (str values are
+    String initial values); ``connections``: ``[("out.var", "in.var"), ...]``;
+    ``inputs``: a list, one ``{"inst.var": value}`` per step, applied through an
+    override manipulator before that step; ``outputs``: names read after every step.
+
+    Returns ``{"ok": bool, "values": [[...] per step], "status": str, "returncode",
+    "stderr"}``.  A subprocess because pythonfmu 0.7.0 has a use-after-free in an
+    exit-time destructor (valgrind: ``finalizePythonInterpreter``) that
+    occasionally aborts a process that loaded the FMUs through libcosim, *after*
+    all work is done; the child prints its results and leaves with ``os._exit``.
     """
+    args = dict(slaves={k: str(v) for k, v in slaves.items()}, n_steps=n_steps, h=h,
+                initial=initial or {}, connections=list(connections), inputs=inputs,
+                outputs=list(outputs))
+    code = "import fmu_helpers, sys; fmu_helpers._libcosim_main(sys.argv[1])"
+    env = dict(os.environ)
+    env["PYTHONPATH"] = os.pathsep.join([str(TESTS), env.get("PYTHONPATH", "")])
+    proc = subprocess.run([sys.executable, "-c", code, json.dumps(args)], capture_output=True,
+                          text=True, timeout=timeout, env=env, cwd=str(TESTS))
+    result = {"ok": False, "values": [], "status": "no result"}
+    for line in proc.stdout.splitlines():
+        if line.startswith("RESULT:"):
+            result.update(json.loads(line[len("RESULT:"):]))
+    result.update(returncode=proc.returncode, stderr=proc.stderr)
+    return result
+
+
+def _libcosim_main(argjson: str) -> None:  # pragma: no cover - runs in the subprocess
     from libcosimpy.CosimExecution import CosimExecution
     from libcosimpy.CosimLogging import CosimLogLevel, log_output_level
     from libcosimpy.CosimManipulator import CosimManipulator
     from libcosimpy.CosimObserver import CosimObserver
     from libcosimpy.CosimSlave import CosimLocalSlave
 
+    a = json.loads(argjson)
     log_output_level(CosimLogLevel.ERROR)
-    step_ns = int(round(h * 1e9))
-    ex = CosimExecution.from_step_size(step_ns)
-    slave = CosimLocalSlave(fmu_path=str(fmu_path), instance_name="lc")
-    idx = ex.add_local_slave(slave)
-    refs = {v.name.decode(): v.reference for v in ex.slave_variables(idx)}
+    ex = CosimExecution.from_step_size(int(round(a["h"] * 1e9)))
+    idx, refs = {}, {}
+    for name, path in a["slaves"].items():
+        idx[name] = ex.add_local_slave(CosimLocalSlave(fmu_path=path, instance_name=name))
+        refs[name] = {v.name.decode(): v.reference for v in ex.slave_variables(idx[name])}
+
+    def where(full):
+        inst, var = full.split(".", 1)
+        return idx[inst], refs[inst][var]
+
     obs = CosimObserver.create_last_value()
     ex.add_observer(obs)
     manip = CosimManipulator.create_override()
     ex.add_manipulator(manip)
-    for name, value in (start_values or {}).items():
+    for full, value in a["initial"].items():
+        i, r = where(full)
         if isinstance(value, str):
-            ex.string_initial_value(idx, refs[name], value)
+            ex.string_initial_value(i, r, value)
         else:
-            ex.real_initial_value(idx, refs[name], float(value))
+            ex.real_initial_value(i, r, float(value))
+    for out, inp in a["connections"]:
+        ex.connect_real_variables(*where(out), *where(inp))
     values, ok = [], True
-    for i in range(n_steps):
-        if inputs_per_step is not None:
-            inp = inputs_per_step(i)
-            if inp:
-                manip.slave_real_values(idx, [refs[n] for n in inp], [float(x) for x in inp.values()])
+    for n in range(a["n_steps"]):
+        if a["inputs"]:
+            for full, value in a["inputs"][n].items():
+                i, r = where(full)
+                manip.slave_real_values(i, [r], [float(value)])
         if not ex.step(1):
             ok = False
             break
-        values.append(obs.last_real_values(idx, [refs[n] for n in outputs]))
-    return {"ok": ok, "values": values, "status": repr(ex.status())}
+        row = []
+        for full in a["outputs"]:
+            i, r = where(full)
+            row.append(obs.last_real_values(i, [r])[0])
+        values.append(row)
+    print("RESULT:" + json.dumps({"ok": ok, "values": values, "status": repr(ex.status())}),
+          flush=True)
+    sys.stderr.flush()
+    os._exit(0)

@@ -116,9 +116,10 @@ def test_newmark_scheme_is_used(fmu, model):
 
 def test_libcosim_matches_in_process_model(fmu, model):
     n = 150
-    res = run_libcosim(fmu, start_values=START, inputs_per_step=lambda i: {"F_contact": force(i)},
-                       n_steps=n, h=H, outputs=OUTS)
-    assert res["ok"], res["status"]
+    res = run_libcosim({"c": fmu}, n, h=H, initial={f"c.{k}": v for k, v in START.items()},
+                       inputs=[{"c.F_contact": force(i)} for i in range(n)],
+                       outputs=[f"c.{o}" for o in OUTS])
+    assert res["ok"], (res["status"], res["stderr"])
     np.testing.assert_allclose(np.array(res["values"]), reference(model, n), rtol=1e-9, atol=1e-12)
 
 
@@ -196,29 +197,15 @@ def test_stop_time_beyond_the_line_is_rejected_at_initialization(fmu):
 
 def test_coupled_with_pantograph_libcosim_matches_fmpy(built_fmus):
     """The contract's coupling, run by libcosim and by a hand-written fmpy Jacobi loop."""
-    from libcosimpy.CosimExecution import CosimExecution
-    from libcosimpy.CosimLogging import CosimLogLevel, log_output_level
-    from libcosimpy.CosimObserver import CosimObserver
-    from libcosimpy.CosimSlave import CosimLocalSlave
-
     n = 100
-    log_output_level(CosimLogLevel.ERROR)
-    ex = CosimExecution.from_step_size(int(H * 1e9))
-    ic = ex.add_local_slave(CosimLocalSlave(fmu_path=str(built_fmus["Catenary"]), instance_name="cat"))
-    ip = ex.add_local_slave(CosimLocalSlave(fmu_path=str(built_fmus["Pantograph"]), instance_name="pan"))
-    rc = {v.name.decode(): v.reference for v in ex.slave_variables(ic)}
-    rp = {v.name.decode(): v.reference for v in ex.slave_variables(ip)}
-    for name, value in START.items():
-        ex.real_initial_value(ic, rc[name], value)
-    ex.connect_real_variables(ic, rc["z_wire"], ip, rp["z_wire"])
-    ex.connect_real_variables(ic, rc["v_wire"], ip, rp["v_wire"])
-    ex.connect_real_variables(ip, rp["F_contact"], ic, rc["F_contact"])
-    obs = CosimObserver.create_last_value()
-    ex.add_observer(obs)
-    lc = []
-    for _ in range(n):
-        assert ex.step(1)
-        lc.append(obs.last_real_values(ip, [rp["F_contact"]])[0])
+    res = run_libcosim(
+        {"cat": built_fmus["Catenary"], "pan": built_fmus["Pantograph"]}, n, h=H,
+        initial={f"cat.{k}": v for k, v in START.items()},
+        connections=[("cat.z_wire", "pan.z_wire"), ("cat.v_wire", "pan.v_wire"),
+                     ("pan.F_contact", "cat.F_contact")],
+        outputs=["pan.F_contact"])
+    assert res["ok"], (res["status"], res["stderr"])
+    lc = [row[0] for row in res["values"]]
 
     # libcosim does not pass connected values during initialization: the pantograph
     # starts in equilibrium against its z_wire start value (0), and the catenary's

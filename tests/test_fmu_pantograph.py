@@ -86,14 +86,10 @@ def test_fmpy_matches_in_process_model(fmu):
 
 def test_libcosim_matches_in_process_model(fmu):
     n = 200
-
-    def inputs(i):
-        zw, vw = wire(i)
-        return {"z_wire": zw, "v_wire": vw}
-
-    res = run_libcosim(fmu, start_values={"z_wire": Z0}, inputs_per_step=inputs, n_steps=n, h=H,
-                       outputs=("F_contact", "z_head", "v_head"))
-    assert res["ok"], res["status"]
+    inputs = [dict(zip(("p.z_wire", "p.v_wire"), wire(i))) for i in range(n)]
+    res = run_libcosim({"p": fmu}, n, h=H, initial={"p.z_wire": Z0}, inputs=inputs,
+                       outputs=("p.F_contact", "p.z_head", "p.v_head"))
+    assert res["ok"], (res["status"], res["stderr"])
     ref, _ = reference(n)
     np.testing.assert_allclose(np.array(res["values"]), ref, rtol=1e-12, atol=1e-12)
 
