@@ -58,12 +58,13 @@ DEFAULT_PROBES = (247.5, 275.0, 302.5, 330.0)
 NOMINAL_DT = 1e-3
 
 
-def _finite_nonnegative(value):
-    return None if value >= 0 else f"{value!r} must be >= 0"
+def _speed_ok(value):
+    return None if value >= 0 else f"{value:g} m/s must be >= 0 m/s"
 
 
-def _positive(value):
-    return None if value > 0 else f"{value!r} must be > 0"
+def _element_length_ok(value):
+    return None if value > 0 else (f"{value:g} m must lie in (0, span] m "
+                                   "(span = 55 m for the built-in reference model)")
 
 
 class Catenary(PantocatSlave):
@@ -76,14 +77,14 @@ class Catenary(PantocatSlave):
         super().__init__(**kwargs)
         self.string_param("config", "", description="catenary description TOML file; "
                           "empty = built-in EN 50318 reference model")
-        self.param("speed", 320.0 / 3.6, unit="m/s", check=_finite_nonnegative,
+        self.param("speed", 320.0 / 3.6, unit="m/s", check=_speed_ok,
                    description="pantograph speed")
         self.param("x0", 0.0, unit="m", description="pantograph position at the start time")
         self.string_param("scheme", "hht", choices=("hht", "newmark"),
                           description="time integration scheme: hht or newmark")
         self.param("alpha", -0.1, min=-1.0 / 3.0, max=0.0,
                    description="HHT-alpha (numerical damping), in [-1/3, 0]")
-        self.param("element_length", 0.25, unit="m", check=_positive,
+        self.param("element_length", 0.25, unit="m", check=_element_length_ok,
                    description="target finite-element length")
         self.param_array("probe_x", DEFAULT_PROBES, unit="m",
                          description="contact-wire monitoring probe position")

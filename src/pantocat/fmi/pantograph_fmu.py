@@ -39,8 +39,10 @@ from .base import PantocatSlave
 N_MASSES = 3
 
 
-def _positive(value):
-    return None if value > 0 else f"{value!r} must be > 0"
+def _positive(unit):
+    def check(value):
+        return None if value > 0 else f"{value:g} {unit} must be > 0 {unit}"
+    return check
 
 
 class Pantograph(PantocatSlave):
@@ -56,16 +58,16 @@ class Pantograph(PantocatSlave):
 
         ref = PantographParams.en50318()
         for i in range(N_MASSES):
-            self.param(f"m{i + 1}", ref.m[i], unit="kg", check=_positive,
+            self.param(f"m{i + 1}", ref.m[i], unit="kg", check=_positive("kg"),
                        description=f"mass {i + 1} ({'frame' if i == 0 else 'head' if i == N_MASSES - 1 else 'intermediate'})")
         for i in range(N_MASSES):
-            self.param(f"k{i + 1}", ref.k[i], unit="N/m", check=_positive,
+            self.param(f"k{i + 1}", ref.k[i], unit="N/m", check=_positive("N/m"),
                        description="stiffness roof-frame" if i == 0 else f"stiffness between masses {i} and {i + 1}")
         for i in range(N_MASSES):
             self.param(f"d{i + 1}", ref.d[i], unit="N.s/m", min=0.0,
                        description="damping roof-frame" if i == 0 else f"damping between masses {i} and {i + 1}")
-        self.param("F0", ref.F0, unit="N", check=_positive, description="static uplift force on mass 1")
-        self.param("kc", DEFAULT_KC, unit="N/m", check=_positive, description="contact stiffness")
+        self.param("F0", ref.F0, unit="N", check=_positive("N"), description="static uplift force on mass 1")
+        self.param("kc", DEFAULT_KC, unit="N/m", check=_positive("N/m"), description="contact stiffness")
         self.param("dc", 0.0, unit="N.s/m", min=0.0, description="contact damping")
         self.input("z_wire", 0.0, unit="m", description="contact-wire height at the contact point")
         self.input("v_wire", 0.0, unit="m/s", description="contact-wire vertical velocity at the contact point")
