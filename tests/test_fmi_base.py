@@ -284,3 +284,36 @@ def test_fmi2_reset_starts_over(toy_fmu):
         for _ in range(5):
             assert inst.step(0.01) == 0
         assert inst.get("n") == [5]
+
+
+def _toy_from_modified_copy(tmp_path, edit):
+    import shutil
+
+    pkg = tmp_path / "pantocat"
+    shutil.copytree(TESTS.parent / "src" / "pantocat", pkg,
+                    ignore=shutil.ignore_patterns("__pycache__", "*.pyc"))
+    edit(pkg)
+    return _build.build_fmu("Toy", "fmu_toy", "Toy", dest=tmp_path / "out", package_dir=pkg,
+                            extra_files=[TESTS / "fmu_toy.py"])
+
+
+def test_foreign_pantocat_same_version_is_a_warning(tmp_path, capfd):
+    # this process imported the working-tree pantocat; the FMU bundles a different tree
+    fmu = _toy_from_modified_copy(tmp_path, lambda p: (p / "_marker.py").write_text("# x\n"))
+    with FmpyInstance(fmu, logging_on=True) as inst:
+        inst.set(u=1.0)
+        assert inst.step(0.01) == 0
+    out = capfd.readouterr().out
+    assert "not the copy bundled in this FMU" in out and "same version" in out
+
+
+def test_foreign_pantocat_other_version_refuses_to_run(tmp_path, capfd):
+    def bump(p):
+        init = p / "__init__.py"
+        init.write_text(init.read_text().replace('__version__ = "', '__version__ = "99.'))
+
+    fmu = _toy_from_modified_copy(tmp_path, bump)
+    with FmpyInstance(fmu, logging_on=True) as inst:
+        assert inst.step(0.01) == 2  # fmi2Discard
+    out = capfd.readouterr().out
+    assert "not the copy bundled in this FMU (version 99." in out and "refusing to run" in out
