@@ -49,6 +49,8 @@ from __future__ import annotations
 
 import math
 
+from pythonfmu.default_experiment import DefaultExperiment
+
 from .base import PantocatSlave
 
 N_PROBES = 4
@@ -72,6 +74,7 @@ class Catenary(PantocatSlave):
 
     description = ("pantocat finite-element catenary (contact + messenger wire, droppers, "
                    "supports) loaded by a moving pantograph contact force")
+    default_experiment = DefaultExperiment(start_time=0.0, stop_time=1.0, step_size=1e-3)
 
     def __init__(self, **kwargs):
         super().__init__(**kwargs)

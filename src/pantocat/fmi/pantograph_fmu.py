@@ -34,6 +34,8 @@ Default values: EN 50318 pantograph of thesis Table 2.1
 
 from __future__ import annotations
 
+from pythonfmu.default_experiment import DefaultExperiment
+
 from .base import PantocatSlave
 
 N_MASSES = 3
@@ -50,6 +52,7 @@ class Pantograph(PantocatSlave):
 
     description = ("pantocat lumped-mass pantograph (N = 3, thesis Table 2.1) with "
                    "penalty contact F = max(0, kc (z_head - z_wire) + dc (v_head - v_wire))")
+    default_experiment = DefaultExperiment(start_time=0.0, stop_time=1.0, step_size=1e-3)
 
     def __init__(self, **kwargs):
         super().__init__(**kwargs)
