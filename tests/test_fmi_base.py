@@ -317,3 +317,24 @@ def test_foreign_pantocat_other_version_refuses_to_run(tmp_path, capfd):
         assert inst.step(0.01) == 2  # fmi2Discard
     out = capfd.readouterr().out
     assert "not the copy bundled in this FMU (version 99." in out and "refusing to run" in out
+
+
+def test_many_instances_in_one_process(toy_fmu):
+    """Regression: pythonfmu 0.7.0 drops one reference to the entry module's dict per
+    fmi2Instantiate; without build.py's balancing line the 2nd instance already fails."""
+    import subprocess
+    import sys
+
+    code = (
+        "import sys; from fmu_helpers import FmpyInstance\n"
+        "alive = [FmpyInstance(sys.argv[1], instance_name=f'k{i}') for i in range(5)]\n"
+        "for i in range(40):\n"
+        "    with FmpyInstance(sys.argv[1], instance_name=f's{i}') as inst:\n"
+        "        inst.set(u=1.0); assert inst.step(0.01) == 0\n"
+        "for inst in alive: assert inst.step(0.01) == 0; inst.close()\n"
+        "print('OK')\n"
+    )
+    env = dict(os.environ, PYTHONPATH=str(TESTS))
+    r = subprocess.run([sys.executable, "-c", code, str(toy_fmu)], capture_output=True, text=True,
+                       env=env, cwd=str(TESTS), timeout=300)
+    assert r.returncode == 0 and r.stdout.strip().endswith("OK"), r.stderr[-2000:]
