@@ -226,3 +226,40 @@ def test_coupled_with_pantograph_libcosim_matches_fmpy(built_fmus):
                 mine.append(F)
     np.testing.assert_allclose(lc, mine, rtol=1e-9, atol=1e-9)
     assert 50.0 < np.mean(mine) < 300.0
+
+
+def _short_config(tmp_path):
+    """The reference catenary on 4 spans (220 m), as a TOML file for the config parameter."""
+    from importlib import resources
+
+    text = resources.files("pantocat.data").joinpath("reference_catenary.toml").read_text()
+    text = text.replace("n_spans = 10", "n_spans = 4", 1)
+    assert "n_spans = 4" in text
+    path = tmp_path / "short.toml"
+    path.write_text(text)
+    return path
+
+
+def test_config_file_is_used(fmu, tmp_path):
+    path = _short_config(tmp_path)
+    model = CatenaryModel(load_description(path), element_length=EL)
+    assert model.x_max == 220.0
+    probes = {"probe_x[1]": 55.0, "probe_x[2]": 82.5, "probe_x[3]": 110.0, "probe_x[4]": 137.5}
+    n = 40
+    sim = model.dynamics(H)
+    with FmpyInstance(fmu, start_values={"config": str(path), "element_length": EL, "x0": 60.0,
+                                         "speed": SPEED, **probes}) as inst:
+        for i in range(n):
+            inst.set(F_contact=force(i))
+            assert inst.step(H) == 0
+            sim.step([60.0 + SPEED * (i + 1) * H], [force(i)])
+        z, pz2 = inst.get("z_wire", "probe_z[2]")
+    assert z == pytest.approx(float(sim.wire_height(60.0 + SPEED * n * H)), abs=1e-12)
+    assert pz2 == pytest.approx(float(sim.wire_height(82.5)), abs=1e-12)
+
+
+def test_default_probes_outside_a_short_line_are_explained(fmu, tmp_path):
+    r = run_isolated(fmu, start_values={"config": str(_short_config(tmp_path)), "element_length": EL},
+                     n_steps=1)
+    assert r["returncode"] == 0 and r["statuses"]["doStep[0]"] == 2
+    assert any("probe_x[1]" in line and "set the probes" in line for line in r["log"]), r["log"]

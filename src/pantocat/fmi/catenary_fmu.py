@@ -119,9 +119,12 @@ class Catenary(PantocatSlave):
         x0 = self.v["x0"]
         if not lo <= x0 <= hi:
             p.add("x0", f"{x0:g} m is outside the modelled line [{lo:g}, {hi:g}] m")
-        for name in self.names("probe_x"):
+        for i, name in enumerate(self.names("probe_x")):
             if not lo <= self.v[name] <= hi:
-                p.add(name, f"{self.v[name]:g} m is outside the modelled line [{lo:g}, {hi:g}] m")
+                hint = (" (the default suits the built-in 10 x 55 m reference; set the probes "
+                        "for this catenary)" if self.v[name] == DEFAULT_PROBES[i] else "")
+                p.add(name, f"{self.v[name]:g} m is outside the modelled line "
+                      f"[{lo:g}, {hi:g}] m{hint}")
         stop = self._stop_time
         if stop is not None and math.isfinite(stop) and stop > self._start_time and lo <= x0 <= hi:
             x_end = x0 + self.v["speed"] * (stop - self._start_time)
