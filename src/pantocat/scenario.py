@@ -33,6 +33,8 @@ naming the field and its allowed range)::
     F0 = 169.0               # N, (0, 1000]: static uplift force
     kc = 50e3                # N/m, (0, 1e9]: contact stiffness
     dc = 0.0                 # N s/m, >= 0: contact damping
+    input_hold = "zoh"       # "zoh" | "linear": wire-input hold inside a step (needs an FMU
+                             #   parameter input_hold for "linear"; cosim docstring, stability)
 
     [analysis]
     x_start = 110.0          # m: analysed section (default: the central spans, two spans
@@ -115,6 +117,7 @@ class PantographSettings:
     F0: float = 169.0
     kc: float = 50e3
     dc: float = 0.0
+    input_hold: str = "zoh"
 
     def params(self):
         """:class:`pantocat.pantograph.PantographParams` of these values."""
@@ -275,13 +278,14 @@ _SECTIONS = {
     "run": {"speed_kmh", "speed", "x0", "distance", "duration", "end_margin", "dt", "coupling", "iterative",
             "tol", "max_iterations"},
     "catenary": {"config", "n_spans", "element_length", "scheme", "alpha", "rigid"},
-    "pantograph": {"m", "k", "d", "F0", "kc", "dc"},
+    "pantograph": {"m", "k", "d", "F0", "kc", "dc", "input_hold"},
     "analysis": {"x_start", "x_end", "lowpass_hz", "filter_order"},
     "output": {"dir", "plots", "probes"},
 }
 _TOP_SCALARS = {"name"}
 
 COUPLINGS = ("gauss-seidel", "jacobi")
+HOLDS = ("zoh", "linear")
 SCHEMES = ("hht", "newmark")
 
 
@@ -447,6 +451,8 @@ def parse_scenario(data: dict, source: str = "scenario", base_dir: str | Path = 
             v = _num(p, f"pantograph.{key}", ps[key], lo=lo, hi=hi, lo_open=lo_open, unit=unit)
             if v is not None:
                 setattr(pan, key, v)
+    if "input_hold" in ps:
+        pan.input_hold = _str(p, "pantograph.input_hold", ps["input_hold"], HOLDS) or pan.input_hold
 
     # ---------------------------------------------------------------- [analysis]
     an_s = _section(p, data, "analysis")

@@ -12,8 +12,9 @@ from .orchestrator import (
     Cosimulation,
     FmuSlave,
     RigidWire,
-    explicit_loop_gain,
-    one_step_compliance,
+    EXPLICIT_LIMIT,
+    coupling_growth,
+    explicit_growth,
     run_scenario,
 )
 
@@ -23,7 +24,8 @@ __all__ = [
     "Cosimulation",
     "FmuSlave",
     "RigidWire",
-    "explicit_loop_gain",
-    "one_step_compliance",
+    "EXPLICIT_LIMIT",
+    "coupling_growth",
+    "explicit_growth",
     "run_scenario",
 ]

@@ -41,33 +41,70 @@ given, :class:`pantocat.pantograph.PantographModel`).
   force with the interface Jacobian ``J = dr/dF`` from the secant of the last
   two trials of this step, or, for the first correction of a step, the
   Jacobian of the previous step (the interface is linear between contact /
-  dropper switches, so ``J`` is nearly constant and most steps converge in 2
-  evaluations).  With no usable Jacobian (first step, or a degenerate
-  secant) a relaxation step ``F^{k+1} = F^k + omega r_k`` (``omega = 0.1``)
-  is taken.  ``F^0 = F_n`` (so evaluation 0 *is* the explicit step).  After
+  dropper switches, so ``J`` is nearly constant).  ``G`` is non-increasing
+  in ``F``, so ``r`` has one root and every evaluation tightens a bracket;
+  a trial outside it is replaced by the fixed-point value ``G(F^k)`` (which
+  lies beyond the root: the relaxation fallback with ``omega = 1``), then by
+  regula falsi (Illinois) or bisection, so the iteration always converges.
+  The step is accepted when ``|r_k| < tol`` or the bracket is narrower than
+  ``tol`` (``G`` may jump by less than that at a dropper/contact switch).
+  ``F^0 = F_n`` (evaluation 0 *is* the explicit step).  After
   ``max_iterations`` evaluations without convergence the run stops with a
   :class:`CosimError`.  :attr:`CosimResult.iterations` records the count per step.
 
 Stability of the explicit coupling
 ----------------------------------
-Linearize around contact.  Over one step the catenary turns a force change
-``dF`` (applied at ``t_{n+1}``) into a wire-height change ``C_w dF`` at the
-contact point (:func:`one_step_compliance`: the one-step point compliance of
-the HHT-discretized FE model), and the pantograph turns a wire-height change
-``dz`` (held over the step) into a force change ``-kc (1 - s) dz``, where
-``s`` is the share the head follows within one step (``s ~ 1 - cos(w_c dt)``,
-``w_c = sqrt(kc/m_N)``).  Explicit Gauss–Seidel therefore feeds a force
-error back with the factor ``-G``,
+Linearize in contact.  Seen from the contact point at the time scale of a
+step, the tensioned contact wire radiates waves both ways and acts like a
+dashpot of impedance ``Z = 2 sqrt(T mu)`` (345 N s/m for the reference
+contact wire, 22 kN and 1.35 kg/m): a force change ``dF_n`` applied over one
+step moves the wire by ``dt dF_n / Z``.  In explicit Gauss–Seidel the
+catenary sees the force of the previous communication point, the pantograph
+(head held by ``kc``) answers ``dF_{n+1} = -kc dz_{n+1}``, so a force error
+evolves as ``dF_{n+1} = (1 - kc dt / Z) dF_n``: the coupling is stable while
+``kc dt / Z`` stays below O(1) (2 for the bare dashpot; the head mass, the
+messenger/dropper path and the HHT discretization lower it).  The group is
+``kc dt`` at a given wire, not ``kc dt^2 / m``, as long as a wave crosses less
+than about one element per step; on coarser meshes (``c dt < element
+length``, ``c = sqrt(T/mu) = 128 m/s``) the element mass enters and the limit
+drops.
 
-    G = kc (1 - s) C_w          (:func:`explicit_loop_gain`),
+Measured (:func:`explicit_growth`: in-process FE catenary + bilateral
+pantograph, same ordering and hold as the FMU run, growth of a 1 N kick over
+0.4 s; tests/test_orchestrator.py checks it) on the reference catenary, HHT
+alpha = -0.1, 0.25 m elements, EN 50318 pantograph:
 
-plus the memory of both subsystems.  For the FE wire at these steps
-``C_w`` behaves like a lumped mass ``m_eff`` (``C_w ≈ beta dt^2 / m_eff``,
-``beta = (1 - alpha)^2 / 4``), i.e. the governing group is
-``kc dt^2 / m_eff``; at a *fixed* discretization it is quoted as ``kc dt``.
-The limit measured on the reference catenary is given in
-:data:`EXPLICIT_LIMIT` (measured by ``tests/test_orchestrator.py``); the
-iterative mode has no such limit.
+=========  ================================  ==================
+dt         stable up to                       unstable from
+=========  ================================  ==================
+0.5 ms     kc dt = 480 N s/m (kc = 0.96 MN/m)  500 N s/m
+1 ms       kc dt = 480 N s/m (kc = 480 kN/m)   500 N s/m
+2 ms       kc dt = 460 N s/m (kc = 230 kN/m)   480 N s/m
+=========  ================================  ==================
+
+i.e. ``kc dt < ~480 N s/m ~ 1.4 Z``.  With 0.5 m elements the limit is
+380–440 N s/m.  The default kc = 50 kN/m at dt = 1 ms (kc dt = 50 N s/m)
+has a tenfold margin; kc = 2 MN/m at 1 ms (2000 N s/m) is four times beyond
+it: the explicit FMU run degenerates into contact chatter (two thirds of the
+samples without contact) instead of diverging, because the unilateral
+contact clips the growing force.
+
+Limit of the iterative mode (input hold).  With the interface converged the
+coupling is implicit, but Pantograph.fmu holds the wire input constant at
+its end-of-step value (zero-order hold), which adds the spurious contact
+"damper" ``kc dt / 2`` of :class:`~pantocat.pantograph.PantographModel` to
+the reported force.  On the wire it has the sign of an *anti*-damper: once
+``kc dt / 2`` exceeds the radiation impedance ``Z`` the implicit coupling
+grows too.  Measured with :func:`coupling_growth` (``iterative=True``):
+kc = 2 MN/m grows at dt = 1 ms and 0.4 ms, decays at 0.3 and 0.25 ms
+(kc dt ≈ 600–700 N s/m ≈ 2 Z); with the pantograph's first-order
+(``input_hold = "linear"``) hold the iterative coupling decays at 0.5–5 MN/m
+and dt = 1 ms (no limit found) while explicit Gauss–Seidel still diverges.
+The orchestrator passes ``pantograph.input_hold`` of the scenario to an FMU
+that has such a parameter; the current Pantograph.fmu has only the zero-order
+hold, so on the FMUs the iterative mode at kc = 2 MN/m needs dt <= 0.3 ms
+(tests use 0.25 ms: explicit diverges into chatter there, iterative is stable,
+2–3 evaluations per step).
 
 Recording and ending
 --------------------
@@ -108,16 +145,17 @@ __all__ = [
     "FmuSlave",
     "RigidWire",
     "run_scenario",
-    "one_step_compliance",
-    "explicit_loop_gain",
+    "explicit_growth",
+    "coupling_growth",
     "EXPLICIT_LIMIT",
 ]
 
 #: Explicit Gauss–Seidel stability on the reference catenary (HHT alpha = -0.1, 0.25 m
 #: elements, EN 50318 pantograph), measured by the kc sweep in tests/test_orchestrator.py.
 EXPLICIT_LIMIT = {
-    "kc_dt_stable": None,  # N s/m, largest kc*dt found stable
-    "kc_dt_unstable": None,  # N s/m, smallest kc*dt found unstable
+    "kc_dt_stable": 480.0,  # N s/m, largest kc*dt found stable (dt = 0.5 ... 1 ms)
+    "kc_dt_unstable": 500.0,  # N s/m, smallest kc*dt found unstable
+    "contact_wire_impedance": 2.0 * math.sqrt(22000.0 * 1.35),  # N s/m, 2 sqrt(T mu)
 }
 
 _LABELS = ["OK", "WARNING", "DISCARD", "ERROR", "FATAL", "PENDING"]
@@ -452,6 +490,12 @@ class Cosimulation:
         if pan.has(f"m{n_masses + 1}") or not pan.has(f"m{n_masses}"):
             raise CosimError(f"pantograph: the scenario has {n_masses} masses but {pan.path.name} does not "
                              f"have exactly the parameters m1..m{n_masses}")
+        hold = getattr(sc.pantograph, "input_hold", "zoh")
+        if pan.has("input_hold"):
+            pvals.setdefault("input_hold", hold)
+        elif hold != "zoh":
+            raise CosimError(f"pantograph: input_hold = {hold!r} needs an FMU parameter 'input_hold'; "
+                             f"{pan.path.name} has only the zero-order hold (use input_hold = 'zoh')")
         self._pan_out = pan.vr(["F_contact", "z_head", "v_head"])
         self._pan_in = pan.vr(["z_wire", "v_wire"])
         n0 = len(pan.messages)
@@ -519,32 +563,73 @@ class Cosimulation:
                 pass
 
     def _implicit_step(self, t: float, F_prev: float):
-        """One iterative (implicit) step; returns (cat outputs, pan outputs, evaluations)."""
+        """One iterative (implicit) step; returns (cat outputs, pan outputs, evaluations).
+
+        Root of the interface residual ``r(F) = G(F) - F`` (module docstring).
+        ``G`` is non-increasing in ``F`` (more force lifts the wire, less
+        penetration), so ``r`` is strictly decreasing with a unique root, and
+        every evaluation tightens a bracket ``[lo, hi]`` (``r(lo) >= 0 >=
+        r(hi)``; ``lo = 0`` always holds since ``G >= 0``).  Trial forces:
+        quasi-Newton with the previous step's interface Jacobian, then secant
+        through the last two trials; any trial outside the bracket is replaced
+        by the fixed-point value ``G(F)`` (which lies on the other side of the
+        root) or, once bracketed, by regula falsi with the Illinois rule, and
+        bisection when that stalls.
+        """
         states = self._states()
         try:
             Fk = F_prev
+            lo, r_lo, hi, r_hi = 0.0, None, math.inf, None
             hist = []  # (F, r)
+            side = 0
+            r = math.nan
             for k in range(self.max_iterations):
                 if k:
                     self._restore(states)
                 cat_out = self._cat_step(t, Fk)
                 pan_out = self._pan_step(t, cat_out[0], cat_out[1])
-                r = pan_out[0] - Fk
-                if abs(r) < self.tol:
+                G = pan_out[0]
+                r = G - Fk
+                if abs(r) < self.tol or (hi - lo) < self.tol:
+                    if len(hist) >= 1:
+                        F1, r1 = hist[-1]
+                        if Fk != F1:
+                            J = (r - r1) / (Fk - F1)
+                            if math.isfinite(J) and J < 0:
+                                self._J = J
                     return cat_out, pan_out, k + 1
                 hist.append((Fk, r))
-                J = None
-                if len(hist) >= 2:
+                new_side = 0
+                if r > 0:
+                    if Fk >= lo:
+                        new_side = -1
+                        lo, r_lo = Fk, r
+                else:
+                    if Fk <= hi:
+                        new_side = 1
+                        hi, r_hi = Fk, r
+                # Illinois: halve the stale end's residual when the same end moves twice
+                if side == new_side:
+                    if new_side == -1 and r_hi is not None:
+                        r_hi *= 0.5
+                    elif new_side == 1 and r_lo is not None:
+                        r_lo *= 0.5
+                side = new_side
+                trial = None
+                if len(hist) == 1 and self._J is not None:
+                    trial = Fk - r / self._J
+                elif len(hist) >= 2:
                     (F1, r1), (F2, r2) = hist[-2], hist[-1]
-                    if F2 != F1:
-                        J = (r2 - r1) / (F2 - F1)
-                    if J is not None and math.isfinite(J) and abs(J) > 1e-12:
-                        self._J = J
-                    else:
-                        J = None
-                elif self._J is not None:
-                    J = self._J
-                Fk = Fk - r / J if J is not None else Fk + 0.1 * r
+                    if F2 != F1 and r2 != r1:
+                        trial = F2 - r2 * (F2 - F1) / (r2 - r1)
+                if trial is None or not math.isfinite(trial) or not (lo < trial < hi):
+                    if math.isinf(hi) or r_lo is None:
+                        trial = G  # fixed point: lies beyond the root, closes the bracket
+                    elif r_hi is not None and r_lo is not None and r_lo != r_hi:
+                        trial = lo - r_lo * (hi - lo) / (r_hi - r_lo)  # regula falsi (Illinois)
+                    if not (lo < trial < hi):
+                        trial = 0.5 * (lo + hi)
+                Fk = trial
             raise CosimError(f"iterative coupling did not converge at t = {t:.6g} s: |dF| = {abs(r):.3g} N "
                              f"> tol = {self.tol:g} N after {self.max_iterations} evaluations "
                              "(raise run.max_iterations or tol, or reduce dt)", log=self._log()[-10:])
@@ -696,31 +781,72 @@ def run_scenario(scenario, fmus: dict | None = None, progress: bool | None = Non
     return sim.run(progress=progress)
 
 
-# ----------------------------------------------------------------------------- stability aids
-def one_step_compliance(model, dt: float, x: float, scheme: str = "hht", alpha: float = -0.1) -> float:
-    """One-step point compliance ``C_w`` [m/N] of the FE catenary at ``x``.
+# ----------------------------------------------------------------------------- stability aid
+def coupling_growth(model, kc: float, dt: float, iterative: bool = False, input_hold: str = "zoh", params=None,
+                    n_steps: int | None = None, x0: float | None = None, scheme: str = "hht",
+                    alpha: float = -0.1, tol: float = 1e-9) -> float:
+    """Growth factor of the coupled step on the in-process models (reduced stability check).
 
-    The wire-height change at ``x`` after one step of length ``dt`` from the
-    static state when a force of 1 N acts at ``x`` (loads act at the end of the
-    step, as in Catenary.fmu), minus the unloaded step.  Linear part only
-    (computed with 1 N, far from dropper slackening).
+    Same ordering and holds as :class:`Cosimulation` with the FMUs (catenary
+    loaded at ``t_{n+1}``, then the pantograph with the fresh wire state held
+    over the step), but with the *bilateral* (linear) contact of
+    :class:`~pantocat.pantograph.PantographModel`, so that an unstable coupling
+    grows exponentially instead of saturating in contact loss.  The pantograph
+    stands at ``x0`` (default: midspan of the middle span; the moving load does
+    not change the stability).  ``iterative=False``: explicit Gauss–Seidel
+    (catenary with ``F_n``); ``True``: the interface force converged to ``tol``
+    in every step (secant), i.e. the limit of the iterative mode.
+
+    Starts from static equilibrium with a 1 N kick; returns ``max|F - F0|`` over
+    the last quarter of ``n_steps`` (default 0.4 s) divided by that over the
+    first quarter: ``> 1`` growing (unstable), ``<< 1`` decaying; ``inf`` on
+    overflow.
     """
+    from ..pantograph import PantographModel, PantographParams
+
+    params = PantographParams.en50318() if params is None else params
+    n_steps = int(round(0.4 / dt)) if n_steps is None else int(n_steps)
+    if x0 is None:
+        x0 = (model.desc.n_spans // 2 + 0.5) * model.desc.span
     dyn = model.dynamics(dt, scheme=scheme, alpha=alpha)
-    p = model.point(x)
-    s0 = dyn.get_state()
-    dyn.step_point(p, 0.0)
-    z0 = dyn.height_at(p)
-    dyn.set_state(s0)
-    dyn.step_point(p, 1.0)
-    return float(dyn.height_at(p) - z0)
+    pan = PantographModel(params, kc=kc, unilateral=False, input_hold=input_hold)
+    p = model.point(x0)
+    pan.initialize(dyn.height_at(p), 0.0)
+    F = pan.F_contact + 1.0
+    dev = np.zeros(n_steps)
+    for n in range(n_steps):
+        if not iterative:
+            dyn.step_point(p, F)
+            pan.step(dt, dyn.height_at(p), dyn.velocity_at(p))
+            F = pan.F_contact
+        else:
+            s_c, s_p = dyn.get_state(), pan.get_state()
+            Fk, hist = F, []
+            for _ in range(50):
+                dyn.set_state(s_c)
+                pan.set_state(s_p)
+                dyn.step_point(p, Fk)
+                pan.step(dt, dyn.height_at(p), dyn.velocity_at(p))
+                G = pan.F_contact
+                r = G - Fk
+                hist.append((Fk, r))
+                if abs(r) < tol or not math.isfinite(r):
+                    break
+                if len(hist) == 1:
+                    Fk = G
+                    continue
+                (a, ra), (b, rb) = hist[-2], hist[-1]
+                if rb == ra or a == b:
+                    break
+                Fk = b - rb * (b - a) / (rb - ra)
+            F = G
+        dev[n] = abs(F - params.F0)
+        if not math.isfinite(F) or dev[n] > 1e12:
+            return math.inf
+    q = max(n_steps // 4, 1)
+    return float(dev[-q:].max() / max(dev[:q].max(), 1e-300))
 
 
-def explicit_loop_gain(kc: float, dt: float, compliance: float, m_head: float) -> float:
-    """Force feedback factor ``G = kc (1 - s) C_w`` of explicit Gauss–Seidel (module docstring).
-
-    ``s = 1 - cos(w_c dt)`` (clipped to [0, 1]) with ``w_c = sqrt(kc/m_head)``
-    is the share of a held wire step the head follows within one step.
-    """
-    wc = math.sqrt(kc / m_head)
-    s = min(max(1.0 - math.cos(wc * dt), 0.0), 1.0)
-    return kc * (1.0 - s) * compliance
+def explicit_growth(model, kc: float, dt: float, **kwargs) -> float:
+    """:func:`coupling_growth` of explicit Gauss–Seidel (zero-order hold, as in Pantograph.fmu)."""
+    return coupling_growth(model, kc, dt, iterative=False, **kwargs)

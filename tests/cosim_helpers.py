@@ -1,0 +1,56 @@
+"""Shared helpers for the co-simulation tests (scenario builders; FMU fixtures come from fmu_helpers).
+
+Import what you use::
+
+    from fmu_helpers import built_fmus            # noqa: F401  (session fixture)
+    from cosim_helpers import short_scenario, run_cosim
+"""
+
+from __future__ import annotations
+
+import copy
+from pathlib import Path
+
+from pantocat.scenario import parse_scenario
+
+ROOT = Path(__file__).resolve().parents[1]
+SCENARIOS = ROOT / "scenarios"
+
+
+def _merge(base: dict, extra: dict) -> dict:
+    out = copy.deepcopy(base)
+    for sec, vals in extra.items():
+        if isinstance(vals, dict):
+            out.setdefault(sec, {}).update(vals)
+        else:
+            out[sec] = vals
+    return out
+
+
+def short_data(**sections) -> dict:
+    """Scenario TOML data of a short run: 4 spans of 0.5 m elements, 320 km/h, dt 1 ms.
+
+    Keyword arguments are sections merged over the defaults, e.g.
+    ``short_data(run={"dt": 5e-4}, pantograph={"kc": 2e6})``.
+    """
+    base = {
+        "name": "short test run",
+        "run": {"speed_kmh": 320.0, "dt": 1e-3},
+        "catenary": {"n_spans": 4, "element_length": 0.5},
+        "output": {"plots": False},
+    }
+    return _merge(base, sections)
+
+
+def short_scenario(**sections):
+    """:class:`pantocat.scenario.Scenario` of :func:`short_data`."""
+    return parse_scenario(short_data(**sections), source="short_test_scenario", base_dir=ROOT)
+
+
+def run_cosim(scenario, fmus, **kwargs):
+    """Run a scenario through the built FMUs (no progress bar)."""
+    from pantocat.cosim import Cosimulation
+
+    sim = Cosimulation(scenario, fmus["Pantograph"], None if scenario.catenary.rigid else fmus["Catenary"],
+                       **kwargs)
+    return sim.run(progress=False)

@@ -1,0 +1,137 @@
+"""Scenario files: good files load, every bad value gives a clear error naming the field."""
+
+from pathlib import Path
+
+import pytest
+
+from cosim_helpers import ROOT, SCENARIOS, short_data
+from pantocat.errors import ValidationError
+from pantocat.scenario import dump_toml, load_scenario, parse_scenario
+
+
+def parse(data):
+    return parse_scenario(data, source="test", base_dir=ROOT)
+
+
+def problems(data) -> str:
+    with pytest.raises(ValidationError) as exc:
+        parse(data)
+    return "\n".join(exc.value.problems)
+
+
+@pytest.mark.parametrize("name,speed,F0", [("en50318_320.toml", 320.0, 169.0), ("en50318_275.toml", 275.0, 143.4)])
+def test_shipped_scenarios_load(name, speed, F0):
+    sc = load_scenario(SCENARIOS / name)
+    assert sc.run.speed_kmh == pytest.approx(speed)
+    assert sc.pantograph.F0 == F0
+    assert sc.pantograph.kc == 50e3
+    assert sc.run.dt == 1e-3 and sc.catenary.alpha == -0.1 and sc.catenary.element_length == 0.25
+    assert sc.description().n_spans == 10
+    # x0 at the line start, run until the end minus the 5 m margin, whole number of steps
+    assert sc.run.x0 == 0.0
+    assert sc.run.x0 + sc.run.t_end * sc.run.speed == pytest.approx(545.0, abs=sc.run.speed * sc.run.dt)
+    assert sc.run.n_steps * sc.run.dt == pytest.approx(sc.run.t_end)
+    assert (sc.analysis.x_start, sc.analysis.x_end) == (110.0, 440.0)
+    assert sc.output.probes == [247.5, 275.0, 302.5, 330.0]
+    d = sc.to_dict()
+    assert d["run"]["speed_kmh"] == pytest.approx(speed) and d["catenary"]["line_length"] == 550.0
+
+
+def test_defaults_and_derived_values():
+    sc = parse(short_data())
+    assert sc.line_length == 220.0
+    assert (sc.analysis.x_start, sc.analysis.x_end) == (55.0, 165.0)  # one span from each end (< 5 spans)
+    assert sc.output.probes == [82.5, 110.0, 137.5, 165.0]
+    assert sc.run.coupling == "gauss-seidel" and not sc.run.iterative
+    assert sc.pantograph.fmu_values()["m3"] == 6.0
+    data = short_data(run={"speed": 25.0, "duration": 2.0}, analysis={"x_start": 10.0, "x_end": 40.0})
+    del data["run"]["speed_kmh"]
+    sc2 = parse(data)
+    assert sc2.run.t_end == pytest.approx(2.0) and sc2.run.speed_kmh == pytest.approx(90.0)
+    assert "analysis.x_end: the analysed section [55, 165] m must lie within the run" in problems(
+        short_data(run={"distance": 50.0}))
+
+
+@pytest.mark.parametrize("section,key,value,expect", [
+    ("run", "speed_kmh", -5.0, "run.speed_kmh: must be in (0, 600] km/h"),
+    ("run", "speed_kmh", "fast", "run.speed_kmh: must be a number"),
+    ("run", "dt", 0.5, "run.dt: must be in (0, 0.01] s"),
+    ("run", "coupling", "newton", "run.coupling: must be one of 'gauss-seidel' | 'jacobi'"),
+    ("run", "iterative", "yes", "run.iterative: must be true or false"),
+    ("run", "max_iterations", 1, "run.max_iterations: must be an integer in [2, 200]"),
+    ("run", "tol", 0.0, "run.tol: must be > 0 N"),
+    ("run", "x0", 500.0, "run.x0: must be in [0, 220) m"),
+    ("run", "distance", 1000.0, "run.distance: the pantograph would reach x = 1000 m"),
+    ("run", "colour", 1, "run.colour: unknown key"),
+    ("catenary", "n_spans", 0, "catenary.n_spans: must be an integer in [1, 200]"),
+    ("catenary", "element_length", 0.0, "catenary.element_length: must be in (0, 5] m"),
+    ("catenary", "scheme", "euler", "catenary.scheme: must be one of 'hht' | 'newmark'"),
+    ("catenary", "alpha", 0.2, "catenary.alpha: must be in [-0.333333, 0]"),
+    ("catenary", "rigid", 1, "catenary.rigid: must be true or false"),
+    ("catenary", "config", "does_not_exist.toml", "catenary.config: file not found"),
+    ("pantograph", "m", [20.0, -1.0, 6.0], "pantograph.m[1]: must be > 0 kg"),
+    ("pantograph", "k", [1.0, 2.0], "pantograph.m: m, k and d must have the same length"),
+    ("pantograph", "F0", 0.0, "pantograph.F0: must be in (0, 1000] N"),
+    ("pantograph", "kc", -1.0, "pantograph.kc: must be in (0, 1e+09] N/m"),
+    ("pantograph", "dc", -1.0, "pantograph.dc: must be in [0, 1e+06] N s/m"),
+    ("pantograph", "input_hold", "cubic", "pantograph.input_hold: must be one of 'zoh' | 'linear'"),
+    ("analysis", "x_start", 300.0, "analysis.x_start: must be < analysis.x_end"),
+    ("analysis", "lowpass_hz", 900.0, "analysis.lowpass_hz: must be below the Nyquist frequency"),
+    ("analysis", "filter_order", 30, "analysis.filter_order: must be an integer in [1, 12]"),
+    ("output", "probes", [1.0, 2.0, 3.0, 4.0, 5.0], "output.probes: must have at most 4 entries"),
+    ("output", "probes", [1000.0], "output.probes[0]: must be in [0, 220] m"),
+    ("output", "dir", "", "output.dir: must not be empty"),
+])
+def test_bad_values_name_the_field_and_range(section, key, value, expect):
+    text = problems(short_data(**{section: {key: value}}))
+    assert expect in text, text
+
+
+def test_all_problems_reported_at_once():
+    text = problems(short_data(run={"dt": -1.0, "coupling": "x"}, pantograph={"kc": 0.0}, extra={"a": 1}))
+    for field in ("run.dt", "run.coupling", "pantograph.kc", "extra: unknown key"):
+        assert field in text
+
+
+def test_speed_required_and_exclusive():
+    data = short_data()
+    del data["run"]["speed_kmh"]
+    assert "run.speed_kmh: required" in problems(data)
+    assert "either speed_kmh (km/h) or speed (m/s)" in problems(short_data(run={"speed": 10.0}))
+    assert "either distance (m) or duration (s)" in problems(short_data(run={"distance": 10.0, "duration": 1.0}))
+
+
+def test_file_errors(tmp_path):
+    with pytest.raises(ValidationError, match="file not found"):
+        load_scenario(tmp_path / "missing.toml")
+    bad = tmp_path / "bad.toml"
+    bad.write_text("[run\nspeed_kmh = 3")
+    with pytest.raises(ValidationError, match="not valid TOML"):
+        load_scenario(bad)
+
+
+def test_relative_config_and_description_errors(tmp_path):
+    from pantocat.catenary import reference_data
+
+    data = reference_data()
+    data["layout"]["n_spans"] = 3
+    (tmp_path / "cat").mkdir()
+    (tmp_path / "cat" / "three.toml").write_text(dump_toml(data))
+    scen = tmp_path / "s.toml"
+    scen.write_text('[run]\nspeed_kmh = 200.0\n[catenary]\nconfig = "cat/three.toml"\n')
+    sc = load_scenario(scen)
+    assert Path(sc.catenary.config) == (tmp_path / "cat" / "three.toml").resolve()
+    assert sc.line_length == 165.0
+    data["wires"][0]["tension"] = -1.0
+    (tmp_path / "cat" / "three.toml").write_text(dump_toml(data))
+    with pytest.raises(ValidationError, match="catenary.config: bad catenary description: .*tension"):
+        load_scenario(scen)
+
+
+def test_dump_toml_round_trip():
+    import tomllib
+
+    from pantocat.catenary import reference_data
+
+    data = reference_data()
+    assert tomllib.loads(dump_toml(data)) == data
