@@ -1,0 +1,7 @@
+"""``python -m pantocat.studies SCENARIO [--out DIR]``."""
+
+import sys
+
+from . import main
+
+sys.exit(main())

@@ -1,0 +1,299 @@
+"""Figures of the chapter-2 studies (matplotlib, Agg backend, imported lazily).
+
+Each ``plot_<study>(result, out_dir)`` takes the :class:`~pantocat.studies.chapter2.StudyResult`
+of the study and writes one or more PNG files, returning their paths.  Every
+axis carries its unit; titles state the case so a figure reads without the thesis.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from .chapter2 import DROPPER_SPACING
+
+__all__ = ["plot_frf", "plot_geometric_force", "plot_routes", "plot_kc_sweep", "plot_head_mass", "PLOTTERS"]
+
+
+def _plt():
+    import matplotlib
+
+    matplotlib.use("Agg", force=True)
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def _save(fig, path: Path) -> str:
+    fig.savefig(path, dpi=120, bbox_inches="tight")
+    _plt().close(fig)
+    return str(path)
+
+
+def _kc_label(kc: float) -> str:
+    return f"{kc / 1e6:g} MN/m" if kc >= 1e6 else f"{kc / 1e3:g} kN/m"
+
+
+def plot_frf(result, out_dir) -> list[str]:
+    """|Z(f)| and |D(f)| for each kc with resonances (▲) and anti-resonances (▼) (Figs 2.4, 2.6)."""
+    plt = _plt()
+    d = result.data
+    f = d["f"]
+    tab = result.tables["frf"]
+    fig, axes = plt.subplots(2, 1, figsize=(9, 8), sharex=True)
+    for i, e in enumerate(d["per_kc"]):
+        kc = e["kc_N_per_m"]
+        tag = f"{kc:g}"
+        c = f"C{i}"
+        for ax, key, unit in ((axes[0], "absZ_Ns_per_m", "Z"), (axes[1], "absD_N_per_m", "D")):
+            y = tab[f"{key}_kc{tag}"]
+            ax.loglog(f, y, color=c, label=f"kc = {_kc_label(kc)} (f3 = {e['resonances_Hz'][-1]:.1f} Hz)")
+            for fr in e["resonances_Hz"]:
+                ax.plot(fr, np.interp(fr, f, y), "^", color=c, ms=7)
+            for fa in e["antiresonances_Hz"]:
+                if f[0] <= fa <= f[-1]:
+                    ax.plot(fa, np.interp(fa, f, y), "v", color=c, ms=7, mfc="none")
+    for fa in d["per_kc"][0]["antiresonances_Hz"]:
+        for ax in axes:
+            ax.axvline(fa, color="0.6", ls=":", lw=0.8)
+    axes[0].set_ylabel("|Z| mechanical impedance [N s/m]")
+    axes[1].set_ylabel("|D| dynamic stiffness [N/m]")
+    axes[1].set_xlabel("frequency f [Hz]")
+    axes[0].set_title("Pantograph (Table 2.1) on a rigid wire: Z(ω) velocity route, eq. (2.10)\n"
+                      "▲ resonances = eig(K + kc e3e3ᵀ, M)   ▼ anti-resonances = eig(K, M), free head (dotted)")
+    axes[1].set_title("Dynamic stiffness D(ω) = iω Z(ω), displacement route, eq. (2.17)")
+    for ax in axes:
+        ax.grid(True, which="both", alpha=0.3)
+        ax.legend(fontsize=8, loc="upper left")
+    return [_save(fig, Path(out_dir) / "frf.png")]
+
+
+def plot_geometric_force(result, out_dir) -> list[str]:
+    """Force along the line at each speed with Fm ± 3σ (Fig. 2.5), the wire profile and the periodicity."""
+    plt = _plt()
+    d = result.data
+    s = result.summary
+    x, h, mask, span = d["x"], d["h"], d["mask"], d["span"]
+    fig, axes = plt.subplots(3, 1, figsize=(11, 10), gridspec_kw={"height_ratios": [3, 1.3, 1.6]})
+    ax = axes[0]
+    for i, e in enumerate(d["per"]):
+        v = e["speed_kmh"]
+        c = "C3" if i == 0 else ("C0" if i == 1 else f"C{i + 1}")
+        F = d["table"][f"F_N_{v:g}kmh"]
+        st = e["filtered"]
+        ax.plot(x, F, color=c, lw=0.9, label=f"{v:g} km/h: Fm = {st['Fm']:.1f} N, σ/Fm = {st['sigma_over_Fm']:.3f}")
+        for yv, ls in ((st["Fm"], "-"), (st["Fm_plus_3sigma"], "--"), (st["Fm_minus_3sigma"], "--")):
+            ax.axhline(yv, color=c, ls=ls, lw=0.8, alpha=0.8)
+    ax.axhline(0.0, color="k", lw=0.6)
+    ax.axvspan(x[mask][0], x[mask][-1], color="0.9", zorder=-1, label="analysis section")
+    lp = s["lowpass_Hz"]
+    ax.set_title(f"Geometric contact force on the rigid catenary, kc = {_kc_label(s['kc_N_per_m'])}, "
+                 f"{'0–%g Hz (zero-phase Butterworth)' % lp if lp else 'unfiltered'}; dashed: Fm ± 3σ (eq. 2.12)")
+    ax.set_xlabel("position x [m]")
+    ax.set_ylabel("contact force F [N]")
+    ax.legend(fontsize=8, loc="upper right")
+    ax.grid(alpha=0.3)
+    ax = axes[1]
+    sel = x <= 2 * span
+    ax.plot(x[sel], 1e3 * h[sel], "k")
+    ax.set_xlabel("position x [m]")
+    ax.set_ylabel("wire height h [mm]")
+    ax.set_title(f"Contact-wire static height ({s['profile']}), first two spans (span {span:g} m)")
+    ax.grid(alpha=0.3)
+    ax = axes[2]
+    for i, e in enumerate(d["per"]):
+        c = "C3" if i == 0 else ("C0" if i == 1 else f"C{i + 1}")
+        y = np.maximum(np.asarray(e["periodicity_diff_over_sigma_by_span"]), 1e-16)
+        ax.semilogy(np.arange(y.size) + 1, y, "o-", color=c, ms=3, label=f"{e['speed_kmh']:g} km/h")
+    ax.set_xlabel("span k (compared with span k+1)")
+    ax.set_ylabel("max |F_k − F_k+1| / σ [-]")
+    ax.set_title("Periodicity with the span: start transient of the zero-padded FFT solution, then round-off")
+    ax.grid(alpha=0.3, which="both")
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    return [_save(fig, Path(out_dir) / "geometric_force.png")]
+
+
+def plot_routes(result, out_dir) -> list[str]:
+    """Velocity vs displacement route for each kc (Fig. 2.7): raw, filtered and contact-loss shading."""
+    plt = _plt()
+    d = result.data
+    x, mask, span, tab = d["x"], d["mask"], d["span"], d["table"]
+    lp = d["lowpass_hz"]
+    x0 = x[mask][0] + 5 * span if x[mask][-1] - x[mask][0] > 8 * span else x[mask][0]
+    sel = (x >= x0) & (x <= x0 + 3 * span)
+    n = len(d["per"])
+    fig, axes = plt.subplots(n + 1, 1, figsize=(11, 2.6 * (n + 1)), sharex=False)
+    for ax, e in zip(axes, d["per"]):
+        kc = e["kc_N_per_m"]
+        tag = f"{kc:g}"
+        Fd, Fv = tab[f"F_disp_raw_N_kc{tag}"], tab[f"F_vel_raw_N_kc{tag}"]
+        Fd20, Fv20 = tab[f"F_disp_{lp:g}Hz_N_kc{tag}"], tab[f"F_vel_{lp:g}Hz_N_kc{tag}"]
+        ax.plot(x[sel], Fd[sel], color="C0", lw=0.8, label="displacement route D, unfiltered")
+        ax.plot(x[sel], Fv[sel], color="C1", lw=0.8, ls="--", label="velocity route Z, unfiltered")
+        ax.plot(x[sel], Fd20[sel], color="k", lw=1.6, label=f"D route, 0–{lp:g} Hz")
+        ax.plot(x[sel], Fv20[sel], color="y", lw=0.8, ls="--", label=f"Z route, 0–{lp:g} Hz")
+        ax.axhline(0.0, color="r", lw=0.8)
+        ax.fill_between(x[sel], 0, 1, where=Fd[sel] <= 0, color="r", alpha=0.25,
+                        transform=ax.get_xaxis_transform(), label="F ≤ 0: contact lost (unilateral)")
+        ax.set_ylabel("F [N]")
+        ax.set_title(f"kc = {_kc_label(kc)}: contact mode {e['contact_mode_Hz']:.1f} Hz (ζ = "
+                     f"{100 * e['contact_mode_damping_ratio']:.2f} %), raw min {e['raw_min_N']:.0f} N, "
+                     f"loss {e['contact_loss_percent_raw']:.1f} %, max |F_D − F_Z|/max|F| = "
+                     f"{max(e['max_route_diff_rel_raw'], e['max_route_diff_rel_filtered']):.1e}", fontsize=9)
+        ax.grid(alpha=0.3)
+    axes[0].legend(fontsize=7, ncol=3, loc="upper right")
+    axes[n - 1].set_xlabel("position x [m] (three spans of the analysis section)")
+    ax = axes[n]
+    kcs = [e["kc_N_per_m"] for e in d["per"]]
+    ax.semilogx(kcs, [e["raw_min_N"] for e in d["per"]], "o-", label="min unfiltered force")
+    ax.semilogx(kcs, [e["filtered_min_N"] for e in d["per"]], "s-", label=f"min 0–{lp:g} Hz force")
+    if "coarse_raw_min_N" in d["per"][0]:
+        ax.semilogx(kcs, [e["coarse_raw_min_N"] for e in d["per"]], "x--",
+                    label=f"min unfiltered, dx = {d['per'][0]['coarse_dx_m']:g} m "
+                          f"(Nyquist {d['per'][0]['coarse_nyquist_Hz']:.0f} Hz)")
+    ax.axhline(0, color="r", lw=0.8)
+    ax.set_xlabel("contact stiffness kc [N/m]")
+    ax.set_ylabel("minimum force [N]")
+    ax.set_title(f"Contact-loss indicator at {d['speed_kmh']:g} km/h (bilateral spring: F < 0 means a real "
+                 "pantograph would lose contact)", fontsize=9)
+    ax.legend(fontsize=8)
+    ax.grid(alpha=0.3, which="both")
+    fig.tight_layout()
+    return [_save(fig, Path(out_dir) / "routes.png")]
+
+
+def plot_kc_sweep(result, out_dir) -> list[str]:
+    """sigma/Fm vs kc (Figs 2.8, 2.10, 2.12), spectra (2.9, 2.11, 2.13) and the resonance-crossing map."""
+    plt = _plt()
+    d = result.data
+    s = result.summary
+    kcs, f3, bands, speeds = d["kcs"], d["f3"], d["bands"], d["speeds"]
+    out = []
+    # 1. coefficient of variation
+    labels = ["unfiltered"] + [f"0–{b:g} Hz" for b in bands]
+    keys = ["sigma_over_Fm_raw"] + [f"sigma_over_Fm_{b:g}Hz" for b in bands]
+    fig, axes = plt.subplots(len(keys), 1, figsize=(10, 3.3 * len(keys)), sharex=True)
+    for ax, key, lab in zip(axes, keys, labels):
+        for i, v in enumerate(speeds):
+            ax.semilogx(kcs, d["tables"][f"sweep_{v:g}kmh"][key], color=f"C{i}", label=f"{v:g} km/h")
+        ax.axhline(s["sigma_over_Fm_limit"], color="r", ls=":", label="σ/Fm = 0.3 limit (eq. 1.1)")
+        if key != "sigma_over_Fm_raw":
+            b = float(lab.split("–")[1].split()[0])
+            rec = s["recommendation"][f"0-{b:g} Hz"]["kc_min_N_per_m"]
+            if np.isfinite(rec):
+                ax.axvline(rec, color="g", ls="--", label=f"converged from {_kc_label(rec)}")
+        if key == "sigma_over_Fm_raw":
+            ax.set_yscale("log")
+        ax.set_ylabel("σ/Fm [-]")
+        ax.set_title(f"Coefficient of variation of the {lab} geometric force vs contact stiffness", fontsize=10)
+        ax.grid(alpha=0.3, which="both")
+        ax.legend(fontsize=8)
+    axes[-1].set_xlabel("contact stiffness kc [N/m]")
+    fig.tight_layout()
+    out.append(_save(fig, Path(out_dir) / "kc_sweep_cov.png"))
+    # 2. spectra
+    fig, axes = plt.subplots(len(speeds), 1, figsize=(10, 3.6 * len(speeds)), squeeze=False)
+    for ax, v in zip(axes[:, 0], speeds):
+        tab = d["tables"][f"spectra_{v:g}kmh"]
+        fr = tab["f_Hz"]
+        sel = (fr > 0) & (fr <= 160)
+        for j, kc in enumerate(d["spectra_kc"]):
+            ax.semilogy(fr[sel], np.maximum(tab[f"amp_N_kc{kc:g}"][sel], 1e-6), color=f"C{j}", lw=0.8,
+                        label=f"kc = {_kc_label(kc)}")
+            ax.axvline(np.interp(np.log(kc), np.log(kcs), f3), color=f"C{j}", ls=":", lw=1)
+        for b in bands:
+            ax.axvline(b, color="k", ls="--", lw=0.8)
+        ax.set_ylim(bottom=1e-3)
+        ax.set_xlabel("frequency f [Hz]")
+        ax.set_ylabel("single-sided amplitude [N]")
+        ax.set_title(f"Amplitude spectrum of the unfiltered force, {v:g} km/h (dotted: contact mode f3; "
+                     f"dashed: band edges {', '.join(f'{b:g}' for b in bands)} Hz)", fontsize=10)
+        ax.grid(alpha=0.3, which="both")
+        ax.legend(fontsize=8)
+    fig.tight_layout()
+    out.append(_save(fig, Path(out_dir) / "kc_sweep_spectra.png"))
+    # 3. explanation: contact mode crossing the geometry lines
+    fig, axes = plt.subplots(2, len(speeds), figsize=(7 * len(speeds), 8), sharex=True, squeeze=False,
+                             gridspec_kw={"height_ratios": [1, 1.6]})
+    for col, (v, ps) in enumerate(zip(speeds, s["speeds"])):
+        ax0, ax1 = axes[0, col], axes[1, col]
+        raw = d["tables"][f"sweep_{v:g}kmh"]["sigma_over_Fm_raw"]
+        ax0.loglog(kcs, raw, "k")
+        ax0.axhline(0.3, color="r", ls=":")
+        ax0.set_ylabel("unfiltered σ/Fm [-]")
+        ax0.set_title(f"{v:g} km/h: peaks of σ/Fm where f3(kc) meets a strong geometry line", fontsize=10)
+        cr = d["tables"][f"crossings_{v:g}kmh"]
+        amp = cr["H_line_m"]
+        a = amp / amp.max() if amp.size else amp
+        for fn, an in zip(cr["f_Hz"], a):
+            ax1.axhline(fn, color="C0", lw=0.3 + 2.5 * an, alpha=0.15 + 0.85 * an)
+        vms = v / 3.6
+        for m in range(1, 40):
+            fm = m * vms / DROPPER_SPACING
+            if fm > f3[-1]:
+                break
+            if fm >= f3[0]:
+                ax1.axhline(fm, color="C2", ls="--", lw=0.8)
+                ax1.text(kcs[0], fm, f" m={m}", color="C2", fontsize=7, va="bottom")
+        ax1.loglog(kcs, f3, "C3", lw=2, label="contact mode f3(kc), undamped")
+        ax1.loglog(kcs, np.sqrt(kcs / d["m3"]) / (2 * np.pi), "C3:", lw=1, label="√(kc/m3)/2π")
+        for b in bands:
+            ax1.axhline(b, color="k", lw=1.2, ls="-.")
+        mp = ps.get("main_peak")
+        for pk in ps["raw_peaks"]:
+            for ax in (ax0, ax1):
+                ax.axvline(pk["kc_N_per_m"], color="0.5", lw=0.5)
+        if mp:
+            ax0.plot(mp["kc_N_per_m"], mp["sigma_over_Fm"], "o", color="C3")
+            ax1.plot(mp["kc_N_per_m"], mp["f3_Hz"], "o", color="C3",
+                     label=f"peak {_kc_label(mp['kc_N_per_m'])}: f3 = {mp['f3_Hz']:.2f} Hz = "
+                           f"{mp['line_number_f3_L_over_v']:.2f} v/L")
+        ax1.set_ylim(f3[0] * 0.9, f3[-1] * 1.05)
+        ax1.set_xlabel("contact stiffness kc [N/m]")
+        ax1.set_ylabel("frequency [Hz]")
+        ax1.set_title("blue: geometry lines n·v/L (width ∝ |H_n|); green dashed: dropper harmonics m·v/5.75 m;\n"
+                      "dash-dot: filter band edges", fontsize=9)
+        ax1.legend(fontsize=8, loc="lower right")
+        ax0.grid(alpha=0.3, which="both")
+    fig.tight_layout()
+    out.append(_save(fig, Path(out_dir) / "kc_sweep_explanation.png"))
+    return out
+
+
+def plot_head_mass(result, out_dir) -> list[str]:
+    """Contact mode vs kc for several head masses against sqrt(kc/m3)/(2 pi)."""
+    plt = _plt()
+    d = result.data
+    kcs, cols = d["kcs"], d["cols"]
+    fig, axes = plt.subplots(2, 1, figsize=(9, 8), sharex=True, gridspec_kw={"height_ratios": [2, 1]})
+    for i, m3 in enumerate(d["m3_values"]):
+        f3 = cols[f"f3_Hz_m3_{m3:g}"]
+        asym = cols[f"sqrt_kc_over_m3_Hz_m3_{m3:g}"]
+        axes[0].loglog(kcs, f3, color=f"C{i}", label=f"m3 = {m3:g} kg: third mode")
+        axes[0].loglog(kcs, asym, color=f"C{i}", ls="--", lw=0.8, label=f"√(kc/m3)/2π, m3 = {m3:g} kg")
+        axes[1].semilogx(kcs, 100 * (f3 / asym - 1), color=f"C{i}", label=f"m3 = {m3:g} kg")
+    for fb, lab in ((20, "20 Hz"), (70, "70 Hz")):
+        axes[0].axhline(fb, color="k", ls=":", lw=0.8)
+        axes[0].text(kcs[0], fb, f" band edge {lab}", fontsize=8, va="bottom")
+    axes[0].set_ylabel("third (contact) mode f3 [Hz]")
+    axes[0].set_title("Contact resonance vs contact stiffness for several head masses m3 (m1 = 20 kg, m2 = 10 kg)")
+    axes[0].legend(fontsize=7, ncol=2)
+    axes[1].set_ylabel("f3 / (√(kc/m3)/2π) − 1 [%]")
+    axes[1].set_xlabel("contact stiffness kc [N/m]")
+    axes[1].axhline(0, color="k", lw=0.6)
+    axes[1].legend(fontsize=8)
+    for ax in axes:
+        ax.grid(alpha=0.3, which="both")
+    fig.tight_layout()
+    return [_save(fig, Path(out_dir) / "head_mass.png")]
+
+
+PLOTTERS = {
+    "frf": plot_frf,
+    "geometric_force": plot_geometric_force,
+    "routes": plot_routes,
+    "kc_sweep": plot_kc_sweep,
+    "head_mass": plot_head_mass,
+}
