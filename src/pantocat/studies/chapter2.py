@@ -567,8 +567,11 @@ def kc_sweep_study(params: PantographParams | None = None, speeds_kmh=(90.0, 320
         conv = {}
         for b in bands_hz:
             kcc, ic = _converged_from(kcs, band[b], convergence_tol)
+            hi = kcs >= 2.5e6
             conv[f"{b:g}"] = {
                 "kc_converged_N_per_m": kcc,
+                "max_rel_deviation_for_kc_above_2.5MN": (float(np.max(np.abs(band[b][hi] / band[b][-1] - 1)))
+                                                         if np.any(hi) else None),
                 "f3_at_kc_converged_Hz": float(f3[ic]) if ic is not None else None,
                 "sigma_over_Fm_limit": float(band[b][-1]),
                 "Fm_minus_3sigma_limit_N": float(band_fm3s[b][-1]),
@@ -589,8 +592,8 @@ def kc_sweep_study(params: PantographParams | None = None, speeds_kmh=(90.0, 320
         # amplitude spectra (Figs 2.9, 2.11, 2.13)
         for kc in spectra_kc:
             _, F = study_force(x, h, v, params, kc, mean_section=mask)
-            Fs = F[mask]
-            fr, A, _ = single_sided_spectrum(Fs - Fs.mean(), dx / v, pad=True)
+            Fs = F[mask][:-1]  # whole spans: the lines n v/L fall exactly on the FFT grid (no padding)
+            fr, A, _ = single_sided_spectrum(Fs - Fs.mean(), dx / v, pad=False)
             spectra[(float(v_kmh), float(kc))] = (fr, np.abs(A))
     if progress is not None:
         progress.close()

@@ -77,20 +77,26 @@ def plot_geometric_force(result, out_dir) -> list[str]:
     x, h, mask, span = d["x"], d["h"], d["mask"], d["span"]
     fig, axes = plt.subplots(3, 1, figsize=(11, 10), gridspec_kw={"height_ratios": [3, 1.3, 1.6]})
     ax = axes[0]
+    xs = x[mask][0]
+    win = (x >= xs) & (x <= xs + 4 * span)
     for i, e in enumerate(d["per"]):
         v = e["speed_kmh"]
         c = "C3" if i == 0 else ("C0" if i == 1 else f"C{i + 1}")
         F = d["table"][f"F_N_{v:g}kmh"]
         st = e["filtered"]
-        ax.plot(x, F, color=c, lw=0.9, label=f"{v:g} km/h: Fm = {st['Fm']:.1f} N, σ/Fm = {st['sigma_over_Fm']:.3f}")
+        ax.plot(x[win], F[win], color=c, lw=1.0,
+                label=f"{v:g} km/h: Fm = {st['Fm']:.1f} N, σ/Fm = {st['sigma_over_Fm']:.3f}, "
+                      f"Fm − 3σ = {st['Fm_minus_3sigma']:.0f} N")
         for yv, ls in ((st["Fm"], "-"), (st["Fm_plus_3sigma"], "--"), (st["Fm_minus_3sigma"], "--")):
             ax.axhline(yv, color=c, ls=ls, lw=0.8, alpha=0.8)
     ax.axhline(0.0, color="k", lw=0.6)
-    ax.axvspan(x[mask][0], x[mask][-1], color="0.9", zorder=-1, label="analysis section")
+    for k in range(5):
+        ax.axvline(xs + k * span, color="0.5", lw=0.6, ls=":")
     lp = s["lowpass_Hz"]
     ax.set_title(f"Geometric contact force on the rigid catenary, kc = {_kc_label(s['kc_N_per_m'])}, "
                  f"{'0–%g Hz (zero-phase Butterworth)' % lp if lp else 'unfiltered'}; dashed: Fm ± 3σ (eq. 2.12)")
-    ax.set_xlabel("position x [m]")
+    ax.set_xlabel(f"position x [m] (first four spans of the analysis section {s['section_m'][0]:g}–"
+                  f"{s['section_m'][1]:g} m; dotted: supports)")
     ax.set_ylabel("contact force F [N]")
     ax.legend(fontsize=8, loc="upper right")
     ax.grid(alpha=0.3)
@@ -223,20 +229,29 @@ def plot_kc_sweep(result, out_dir) -> list[str]:
         ax0.loglog(kcs, raw, "k")
         ax0.axhline(0.3, color="r", ls=":")
         ax0.set_ylabel("unfiltered σ/Fm [-]")
-        ax0.set_title(f"{v:g} km/h: peaks of σ/Fm where f3(kc) meets a strong geometry line", fontsize=10)
+        ax0.set_title(f"{v:g} km/h: σ/Fm peaks where f3(kc) meets a strong geometry line n·v/L\n"
+                      f"(lines n·v/L = {v / 3.6 / d['span']:.3f}·n Hz, strongest near the dropper harmonics)",
+                      fontsize=10)
         cr = d["tables"][f"crossings_{v:g}kmh"]
-        amp = cr["H_line_m"]
-        a = amp / amp.max() if amp.size else amp
-        for fn, an in zip(cr["f_Hz"], a):
-            ax1.axhline(fn, color="C0", lw=0.3 + 2.5 * an, alpha=0.15 + 0.85 * an)
+        axp = ax0.twinx()
+        if cr["kc_N_per_m"].size:
+            axp.vlines(cr["kc_N_per_m"], 1e-300, cr["force_amplitude_N"], color="C0", lw=0.8, alpha=0.7)
+            axp.plot(cr["kc_N_per_m"], cr["force_amplitude_N"], ".", color="C0", ms=3,
+                     label="predicted: |D(2π f_n; kc_n)|·|H_n| where f3(kc_n) = n v/L")
+            axp.set_yscale("log")
+            top = cr["force_amplitude_N"].max()
+            axp.set_ylim(top * 1e-3, top * 2)
+        axp.set_ylabel("line force at resonance [N]", color="C0")
+        axp.legend(fontsize=7, loc="upper left")
         vms = v / 3.6
-        for m in range(1, 40):
+        for m in range(1, 60):
             fm = m * vms / DROPPER_SPACING
             if fm > f3[-1]:
                 break
             if fm >= f3[0]:
-                ax1.axhline(fm, color="C2", ls="--", lw=0.8)
-                ax1.text(kcs[0], fm, f" m={m}", color="C2", fontsize=7, va="bottom")
+                ax1.axhline(fm, color="C2", ls="--", lw=0.7)
+                if m <= 12 or m % 5 == 0:
+                    ax1.text(kcs[0], fm, f" m={m}", color="C2", fontsize=7, va="bottom")
         ax1.loglog(kcs, f3, "C3", lw=2, label="contact mode f3(kc), undamped")
         ax1.loglog(kcs, np.sqrt(kcs / d["m3"]) / (2 * np.pi), "C3:", lw=1, label="√(kc/m3)/2π")
         for b in bands:
@@ -253,8 +268,8 @@ def plot_kc_sweep(result, out_dir) -> list[str]:
         ax1.set_ylim(f3[0] * 0.9, f3[-1] * 1.05)
         ax1.set_xlabel("contact stiffness kc [N/m]")
         ax1.set_ylabel("frequency [Hz]")
-        ax1.set_title("blue: geometry lines n·v/L (width ∝ |H_n|); green dashed: dropper harmonics m·v/5.75 m;\n"
-                      "dash-dot: filter band edges", fontsize=9)
+        ax1.set_title("contact mode vs kc; green dashed: dropper-passing harmonics m·v/5.75 m;\n"
+                      "dash-dot: filter band edges; grey: local maxima of σ/Fm", fontsize=9)
         ax1.legend(fontsize=8, loc="lower right")
         ax0.grid(alpha=0.3, which="both")
     fig.tight_layout()
