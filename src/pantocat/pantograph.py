@@ -41,6 +41,7 @@ preload of the chain springs, ``e_1 F0`` the external uplift force.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -272,6 +273,7 @@ class PantographModel:
         en[-1] = 1.0
         self._en = en
         self._cache: dict[tuple[float, bool], tuple[np.ndarray, np.ndarray]] = {}
+        self._tcache: dict[tuple[float, bool], np.ndarray] = {}
         self.initialize(0.0)
 
     # ------------------------------------------------------------------ set-up
@@ -319,6 +321,22 @@ class PantographModel:
             self._cache[key] = hit
         return hit
 
+    def _transition(self, dt: float, contact: bool) -> np.ndarray:
+        """``[Phi | Gamma0[:, :2] | Gamma0[:, 2:] g | Gamma1[:, :2]]``: one product per step.
+
+        Cached per (dt, contact state); cleared when the anchor forces ``g`` change
+        (initialize, set_state).
+        """
+        key = (dt, contact)
+        T = self._tcache.get(key)
+        if T is None:
+            phi, gam0, gam1 = self._discrete(dt, contact)
+            T = np.hstack([phi, gam0[:, :2], (gam0[:, 2:] @ self._g)[:, None], gam1[:, :2]])
+            if len(self._tcache) > 64:
+                self._tcache.clear()
+            self._tcache[key] = T
+        return T
+
     def initialize(self, z_wire0: float, v_wire0: float = 0.0) -> None:
         """Put the pantograph in static equilibrium pressed with ``F0`` on a wire at ``z_wire0``.
 
@@ -353,6 +371,7 @@ class PantographModel:
         if not np.isclose(f, F0, rtol=1e-9, atol=1e-9 * max(1.0, abs(F0))):
             raise SolverError(f"static equilibrium gives contact force {f} N instead of F0 = {F0} N")
         self._g = g
+        self._tcache = {}
         self._z = z
         self._v = np.zeros(self._n)
         self._zw = zw
@@ -369,33 +388,30 @@ class PantographModel:
         step; the step itself is exact for that input (class Notes).  Returns
         nothing; read :attr:`F_contact`, :attr:`z_head`, ... afterwards.
         """
-        p = Problems("PantographModel.step")
-        dt = _check_scalar(p, "dt", dt, 0.0, True, "s")
-        zw = _check_scalar(p, "z_wire", z_wire, -np.inf, True, "m")
-        vw = _check_scalar(p, "v_wire", v_wire, -np.inf, True, "m/s")
-        p.raise_if_any()
-        x = np.concatenate([self._z, self._v])
+        if not (isinstance(dt, (int, float)) and dt > 0.0 and math.isfinite(dt)
+                and math.isfinite(z_wire) and math.isfinite(v_wire)):
+            p = Problems("PantographModel.step")
+            dt = _check_scalar(p, "dt", dt, 0.0, True, "s")
+            _check_scalar(p, "z_wire", z_wire, -np.inf, True, "m")
+            _check_scalar(p, "v_wire", v_wire, -np.inf, True, "m/s")
+            p.raise_if_any()
+        zw, vw = float(z_wire), float(v_wire)
+        # y = [z, v, z_w(start), v_w(start), 1, dz_w/dt, dv_w/dt]; x+ = T y  (T cached per dt, state)
         if self.input_hold == "zoh":
-            u0 = np.concatenate([[zw, vw], self._g])
-            du = np.zeros_like(u0)
+            u = (zw, vw, 1.0, 0.0, 0.0)
         else:  # linear from the previous (start-of-step) input to the new one
-            u0 = np.concatenate([[self._zw, self._vw], self._g])
-            du = np.zeros_like(u0)
-            du[0] = (zw - self._zw) / dt
-            du[1] = (vw - self._vw) / dt
-        phi, gam0, gam1 = self._discrete(dt, True)
-        xn = phi @ x + gam0 @ u0 + gam1 @ du
+            u = (self._zw, self._vw, 1.0, (zw - self._zw) / dt, (vw - self._vw) / dt)
+        y = np.concatenate([self._z, self._v, u])
+        xn = self._transition(dt, True) @ y
         n = self._n
-        lin = self.kc * (xn[n - 1] - zw) + self.dc * (xn[2 * n - 1] - vw)
         contact = True
-        if self.unilateral and lin < 0.0:
-            phi, gam0, gam1 = self._discrete(dt, False)
-            xn = phi @ x + gam0 @ u0 + gam1 @ du
+        if self.unilateral and self.kc * (xn[n - 1] - zw) + self.dc * (xn[2 * n - 1] - vw) < 0.0:
+            xn = self._transition(dt, False) @ y
             contact = False
-        if not np.all(np.isfinite(xn)):
+        if not math.isfinite(xn.sum()):
             raise SolverError(f"non-finite pantograph state at t = {self._t + dt} s")
-        self._z = xn[:n].copy()
-        self._v = xn[n:].copy()
+        self._z = xn[:n]
+        self._v = xn[n:]
         self._zw, self._vw = zw, vw
         self._t += dt
         self.in_contact = contact
@@ -465,7 +481,10 @@ class PantographModel:
         p.raise_if_any()
         self._z = np.array(state["z"], dtype=float)
         self._v = np.array(state["v"], dtype=float)
-        self._g = np.array(state["g"], dtype=float)
+        g = np.array(state["g"], dtype=float)
+        if not np.array_equal(g, self._g):
+            self._tcache = {}
+        self._g = g
         self._zw = float(state["z_wire"])
         self._vw = float(state["v_wire"])
         self._t = float(state.get("t", 0.0))

@@ -31,9 +31,11 @@ factorization or solve is needed.
 from __future__ import annotations
 
 import numpy as np
+import scipy.sparse as sp
 from scipy.linalg import blas
 
 from ..errors import SolverError
+from ..integrators import _csr_matvec
 
 _daxpy = blas.daxpy
 
@@ -89,19 +91,34 @@ class TensionOnlyLinks:
 
     # -- integrator protocol ---------------------------------------------------------------------
     def bind(self, integ) -> None:
-        """Precompute P = S^{-1} E and G = E^T P for the integrator's current S."""
-        n = integ.n
-        E = np.zeros((n, self.nd), order="F")
-        cols = np.arange(self.nd)
+        """Precompute, for the integrator's current S and dt, everything the step needs.
+
+        ``P = S^{-1} E`` (columns contiguous), ``H = c K G`` with ``G = E^T P`` (the
+        change of the would-be tensions per unit slack correction), and the sparse map
+        ``W`` with ``w_lin = T0 + W . vec(X)`` giving every would-be tension of the
+        linear step from the stacked state (q, v, a, a_lin) in one sparse product.
+        """
+        n, nd = integ.n, self.nd
+        E = np.zeros((n, nd), order="F")
+        cols = np.arange(nd)
         E[self.i_top, cols] += 1.0
         E[self.i_bot, cols] -= 1.0
-        P = integ.solve(E) if self.nd else E
+        P = integ.solve(E) if nd else E
         self._P = np.asfortranarray(P)
-        self._G = P[self.i_top, :] - P[self.i_bot, :]
-        self._c = (1.0 + integ.scheme.alpha) * integ.scheme.beta * integ.dt**2
+        G = P[self.i_top, :] - P[self.i_bot, :]
+        self._c = c = (1.0 + integ.scheme.alpha) * integ.scheme.beta * integ.dt**2
+        self._H = np.asfortranarray(c * self.k[:, None] * G)
+        self._Hd = np.diag(self._H).copy()
         self._alpha = integ.scheme.alpha
-        self._c4 = np.array([0.0, 0.0, 0.0, integ.scheme.beta * integ.dt**2])
-        self._idx2 = np.concatenate([self.i_top, self.i_bot])
+        # q_{n+1} = q + dt v + dt^2 (1/2 - beta) a + beta dt^2 a_lin  (rows of X)
+        c4 = np.concatenate([integ.cq, [integ.scheme.beta * integ.dt**2]])
+        rows = np.concatenate([np.repeat(cols, 4), np.repeat(cols, 4)])
+        colx = np.concatenate([(np.arange(4)[None, :] * n + self.i_top[:, None]).ravel(),
+                               (np.arange(4)[None, :] * n + self.i_bot[:, None]).ravel()])
+        vals = np.concatenate([(self.k[:, None] * c4[None, :]).ravel(), -(self.k[:, None] * c4[None, :]).ravel()])
+        self._W = sp.csr_matrix((vals, (rows, colx)), shape=(nd, 4 * n))
+        self._W.sum_duplicates()
+        self._w = np.empty(nd)
 
     def add_previous(self, rhs: np.ndarray, alpha: float) -> None:
         """rhs += alpha g_n (the HHT weight of the previous internal force)."""
@@ -115,37 +132,36 @@ class TensionOnlyLinks:
         """Converge the slack correction g(q_{n+1}) and apply it to ``a_lin`` in place.
 
         ``X`` holds the state rows (q, v, a) at t_n and, in row 3, ``a_lin`` (the linear
-        step's acceleration); ``cq`` the predictor weights, q* = cq . X[:3] (eqs.
-        3.51/3.62), so that q_{n+1} = q* + beta dt^2 a.  Small active sets (the usual
-        case: the droppers next to the pantograph) are handled with scalar arithmetic.
+        step's acceleration); ``q_{n+1} = cq . X[:3] + beta dt^2 a_lin`` (eqs. 3.51/3.62,
+        ``cq`` is folded into the map built by :meth:`bind`).  This runs every step, so
+        the usual cases (no slack dropper, or a few next to the pantograph) take a
+        handful of array operations and scalar arithmetic.
         """
-        nd = self.nd
-        Xg = X[:, self._idx2]  # (4, 2 nd): q, v, a, a_lin at both ends of every dropper
-        self._c4[:3] = cq
-        sv = self._c4 @ Xg
-        w_lin = self.T0 + self.k * (sv[:nd] - sv[nd:])  # would-be tensions without correction
-        cand = np.flatnonzero(w_lin < 0.0)
-        if not len(cand):
+        w_lin = self._w
+        w_lin[:] = self.T0
+        _csr_matvec(self._W, X.reshape(-1), w_lin)  # would-be tensions of the linear step
+        if w_lin.min() >= 0.0:
             if self._active:
-                self.z = np.zeros(nd)
+                self.z = np.zeros(self.nd)
                 self._active = ()
             self.iterations = 0
             return
-        G, c, k = self._G, self._c, self.k
-        A = cand.tolist()
+        H, Hd = self._H, self._Hd
+        A = (w_lin < 0.0).nonzero()[0].tolist()
         seen = set()
         for iteration in range(1, self.max_iterations + 1):
             if len(A) == 1:
                 j = A[0]
-                zA = np.array([-w_lin[j] / (1.0 - c * k[j] * G[j, j])])
+                zA = [-w_lin[j] / (1.0 - Hd[j])]
+                w = w_lin - zA[0] * H[:, j]
             else:
-                Mat = np.eye(len(A)) - c * k[A][:, None] * G[np.ix_(A, A)]
-                zA = np.linalg.solve(Mat, -w_lin[A])
-            w = w_lin - c * k * (G[:, A] @ zA)
+                Mat = np.eye(len(A)) - H[np.ix_(A, A)]
+                zA = np.linalg.solve(Mat, -w_lin[A]).tolist()
+                w = w_lin - H[:, A] @ zA
             # complementarity: slack links have z > 0 (and w = -z < 0); taut links have w >= 0
             in_A = set(A)
-            new = [j for j, zj in zip(A, zA.tolist()) if zj > 0.0]
-            new += [j for j in np.flatnonzero(w < 0.0).tolist() if j not in in_A]
+            new = [j for j, zj in zip(A, zA) if zj > 0.0]
+            new += [j for j in (w < 0.0).nonzero()[0].tolist() if j not in in_A]
             new.sort()
             if new == A:
                 break
@@ -155,19 +171,22 @@ class TensionOnlyLinks:
             seen.add(key)
             A = new
             if not A:
-                zA = np.zeros(0)
+                zA = []
                 break
         else:
             raise SolverError("dropper active-set iteration did not converge")
         self.iterations = iteration
         self.total_iterations += iteration
-        z = np.zeros(nd)
-        z[A] = zA
-        self.z = z
-        self._active = tuple(j for j, zj in zip(A, zA.tolist()) if zj > 0.0)
+        z = np.zeros(self.nd)
+        active = []
         f = -(1.0 + self._alpha)
-        for j in self._active:  # a -= (1+alpha) P_j z_j, columns contiguous
-            _daxpy(self._P[:, j], a_lin, a=f * z[j])
+        for j, zj in zip(A, zA):
+            if zj > 0.0:
+                z[j] = zj
+                active.append(j)
+                _daxpy(self._P[:, j], a_lin, a=f * zj)  # a -= (1+alpha) P_j z_j
+        self.z = z
+        self._active = tuple(active)
 
     def get_state(self) -> dict:
         return {"z": self.z.copy()}

@@ -134,42 +134,46 @@ class Catenary(PantocatSlave):
                       "use a longer catenary)")
         p.raise_if_any()
         self.sim = self.model.dynamics(NOMINAL_DT, scheme=self.v["scheme"], alpha=self.v["alpha"])
-        self._supports = self.model.analysis_supports()
+        red = self.model.support_cw_red[self.model.analysis_supports()]
+        self._uplift_idx = red[red >= 0]  # reduced z DOFs of the analysed supports
         self._probes = [self.model.point(self.v[n]) for n in self.names("probe_x")]
+        # probe outputs are evaluated when a master reads them (not every step)
+        for i, p in enumerate(self._probes, start=1):
+            self.vars[self._meta[f"probe_z[{i}]"]["vr"]].getter = lambda p=p: self.sim.height_at(p)
+            self.vars[self._meta[f"probe_v[{i}]"]["vr"]].getter = lambda p=p: self.sim.velocity_at(p)
         self.v["uplift_max"] = 0.0
+        self._lo, self._hi = lo, hi
         self._publish(x0)
 
     def on_step(self, t, h):
-        x = self._x(t + h)
-        if not self.model.x_min <= x <= self.model.x_max:
+        v = self.v
+        x = v["x0"] + v["speed"] * (t + h - self._start_time)
+        if not self._lo <= x <= self._hi:
             from ..errors import ValidationError
 
             raise ValidationError([f"x_contact: the pantograph left the modelled line "
-                                   f"[{self.model.x_min:g}, {self.model.x_max:g}] m at "
+                                   f"[{self._lo:g}, {self._hi:g}] m at "
                                    f"t = {t + h:g} s (x = {x:g} m)"], "Catenary")
-        if not math.isclose(self.sim.dt, h, rel_tol=1e-12, abs_tol=0.0):
-            self.sim.set_dt(h)
+        sim = self.sim
+        if h != sim.dt and not math.isclose(sim.dt, h, rel_tol=1e-12, abs_tol=0.0):
+            sim.set_dt(h)
         point = self.model.point(x)
-        self.sim.step_point(point, self.v["F_contact"])
-        uplift = self.sim.support_uplift()[self._supports]
-        if uplift.size:
-            self.v["uplift_max"] = max(self.v["uplift_max"], float(uplift.max()))
+        sim.step_point(point, v["F_contact"])
+        if len(self._uplift_idx):
+            u = float(sim.integ.q[self._uplift_idx].max())
+            if u > v["uplift_max"]:
+                v["uplift_max"] = u
         self._publish(x, point)
 
     # ---------------------------------------------------------------- helpers
-    def _x(self, t):
-        return self.v["x0"] + self.v["speed"] * (t - self._start_time)
-
     def _publish(self, x, point=None):
         sim = self.sim
         if point is None:
             point = self.model.point(x)
-        self.v["x_contact"] = float(x)
-        self.v["z_wire"] = float(sim.height_at(point))
-        self.v["v_wire"] = float(sim.velocity_at(point))
-        for i, p in enumerate(self._probes, start=1):
-            self.v[f"probe_z[{i}]"] = float(sim.height_at(p))
-            self.v[f"probe_v[{i}]"] = float(sim.velocity_at(p))
+        v = self.v
+        v["x_contact"] = float(x)
+        v["z_wire"] = sim.height_at(point)
+        v["v_wire"] = sim.velocity_at(point)
 
     # ------------------------------------------------------------------ state
     def _state_extra(self):

@@ -12,6 +12,8 @@ name               causality  unit     meaning
 ``F0``             parameter  N        static uplift force on mass 1 (> 0)
 ``kc``             parameter  N/m      contact stiffness (> 0, default 50 kN/m)
 ``dc``             parameter  N.s/m    contact damping (>= 0, default 0)
+``input_hold``     parameter  --       String: ``zoh`` (default) or ``linear``: how the
+                                       wire input is held inside a step (below)
 ``z_wire``         input      m        contact-wire height at the contact point
 ``v_wire``         input      m/s      contact-wire vertical velocity there
 ``F_contact``      output     N        ``max(0, kc (z_head - z_wire) + dc (v_head - v_wire))``
@@ -24,8 +26,13 @@ Initialization: at ``fmi2ExitInitializationMode`` the chain is put in static
 equilibrium pressed with ``F0`` against the ``z_wire`` (and ``v_wire``) input
 values set during initialization mode, so ``F_contact = F0`` before the first
 step.  Each ``fmi2DoStep(t, h)`` calls ``PantographModel.step(h, z_wire,
-v_wire)`` with the inputs held over the step (the values set at ``t``; see the
-model's docstring for the exact zero-order-hold stepping).  Outputs are
+v_wire)``: the step is exact for the chain with the wire input either held at
+the value given (``input_hold = "zoh"``) or varying linearly from the value of
+the previous step to the value given (``"linear"``, first-order hold: exact for
+a wire moving linearly over the step; the right choice when the master passes
+end-of-step wire values, as Gauss–Seidel with the catenary first does).  The
+zero-order hold adds a spurious contact damping of about ``kc dt / 2``
+(model docstring).  Outputs are
 computed only in ``do_step`` (no direct feedthrough: ``dependencies=""``).
 
 Default values: EN 50318 pantograph of thesis Table 2.1
@@ -72,6 +79,8 @@ class Pantograph(PantocatSlave):
         self.param("F0", ref.F0, unit="N", check=_positive("N"), description="static uplift force on mass 1")
         self.param("kc", DEFAULT_KC, unit="N/m", check=_positive("N/m"), description="contact stiffness")
         self.param("dc", 0.0, unit="N.s/m", min=0.0, description="contact damping")
+        self.string_param("input_hold", "zoh", choices=("zoh", "linear"),
+                          description="wire input inside a step: zoh (held) or linear (first-order hold)")
         self.input("z_wire", 0.0, unit="m", description="contact-wire height at the contact point")
         self.input("v_wire", 0.0, unit="m/s", description="contact-wire vertical velocity at the contact point")
         self.output("F_contact", ref.F0, unit="N", description="contact force on the wire (>= 0, up)")
@@ -104,12 +113,14 @@ class Pantograph(PantocatSlave):
     def on_initialize(self):
         from ..pantograph import PantographModel
 
-        self.model = PantographModel(self._params(), kc=self.v["kc"], dc=self.v["dc"])
+        self.model = PantographModel(self._params(), kc=self.v["kc"], dc=self.v["dc"],
+                                     input_hold=self.v["input_hold"])
         self.model.initialize(self.v["z_wire"], self.v["v_wire"])
         self._publish()
 
     def on_step(self, t, h):
-        self.model.step(h, self.v["z_wire"], self.v["v_wire"])
+        v = self.v
+        self.model.step(h, v["z_wire"], v["v_wire"])
         self._publish()
 
     def _publish(self):

@@ -1,0 +1,71 @@
+"""Benchmark: the full EN 50318 co-simulation through both FMUs, against its lower bound.
+
+Run::
+
+    python benchmarks/bench_cosim.py [scenarios/en50318_320.toml]
+
+Runs the scenario with the orchestrator (Pantograph.fmu + Catenary.fmu via fmpy,
+the scenario's coupling), then measures, in the same process, the bare-solver
+lower bound of that run: the catenary's factorized banded solve plus the
+right-hand-side products of one step, times the number of steps (the
+pantograph's own step is a 2N x 2N matrix product, negligible beside it).
+
+Printed: steps, wall time, simulated / wall time, co-simulation / lower bound.
+Targets (issue: co-simulation benchmark): >= 2 x real time, <= 1.5 x lower bound.
+"""
+
+from __future__ import annotations
+
+import sys
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+sys.path.insert(0, str(ROOT / "benchmarks"))
+
+
+def main(argv=None) -> int:
+    argv = sys.argv[1:] if argv is None else argv
+    path = Path(argv[0]) if argv else ROOT / "scenarios" / "en50318_320.toml"
+
+    from bench_catenary import lower_bound
+    from build import build
+    from pantocat.catenary import CatenaryModel, load_description
+    from pantocat.cosim import run_scenario
+    from pantocat.scenario import load_scenario
+
+    sc = load_scenario(path)
+    fmus = build()
+    result = run_scenario(sc, fmus=fmus, progress=False)
+    steps = result.n_steps
+    wall = result.wall_time
+
+    cfg = load_description(sc.catenary.config or None)
+    desc = cfg.replace(n_spans=sc.catenary.n_spans) if sc.catenary.n_spans else cfg
+    model = CatenaryModel(desc, element_length=sc.catenary.element_length)
+    sim = model.dynamics(sc.run.dt, scheme=sc.catenary.scheme, alpha=sc.catenary.alpha)
+    wall_lb = lower_bound(sim, steps)
+    sim_time = steps * sc.run.dt
+    evals = int(result.iterations[1:].sum())
+
+    rows = [
+        ("scenario", f"{sc.name} ({path.name})"),
+        ("coupling", f"{sc.run.coupling}{' + iterative' if sc.run.iterative else ''}"),
+        ("catenary DOFs", f"{model.n_dof}"),
+        ("steps / FMU step evaluations", f"{steps} / {evals}"),
+        ("simulated time", f"{sim_time:.3f} s"),
+        ("wall, co-simulation", f"{wall:.3f} s  ({1e6 * wall / steps:.0f} us/step)"),
+        ("wall, lower bound", f"{wall_lb:.3f} s  ({1e6 * wall_lb / steps:.0f} us/step)"),
+        ("simulated / wall", f"{sim_time / wall:.2f} x real time   [target >= 2]"),
+        ("co-simulation / lower bound", f"{wall / wall_lb:.2f}   [target <= 1.5]"),
+    ]
+    w = max(len(r[0]) for r in rows)
+    print("pantocat co-simulation benchmark")
+    for k, v in rows:
+        print(f"  {k:<{w}}  {v}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
