@@ -48,6 +48,14 @@ def lower_bound(sim, steps: int, repeat: int = 3) -> float:
     return best
 
 
+def print_table(title: str, rows) -> None:
+    """Print (label, value) rows aligned under a title."""
+    w = max(len(r[0]) for r in rows)
+    print(title)
+    for k, v in rows:
+        print(f"  {k:<{w}}  {v}")
+
+
 def run_fmu(fmu_path: Path, spans: int, element: float, dt: float, speed: float, force: float, x0: float, n_steps: int):
     from fmpy import extract, read_model_description
     from fmpy.fmi2 import FMU2Slave
@@ -134,10 +142,7 @@ def main(argv=None) -> int:
         ("dropper active-set iterations", f"{sim.links.total_iterations}"),
         ("FMU vs in-process final z_wire", f"{abs(z_fmu[-1] - z_core):.2e} m"),
     ]
-    w = max(len(r[0]) for r in rows)
-    print("pantocat catenary benchmark")
-    for k, v in rows:
-        print(f"  {k:<{w}}  {v}")
+    print_table("pantocat catenary benchmark", rows)
     return 0
 
 

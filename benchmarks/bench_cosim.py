@@ -29,7 +29,7 @@ def main(argv=None) -> int:
     argv = sys.argv[1:] if argv is None else argv
     path = Path(argv[0]) if argv else ROOT / "scenarios" / "en50318_320.toml"
 
-    from bench_catenary import lower_bound
+    from bench_catenary import lower_bound, print_table
     from build import build
     from pantocat.catenary import CatenaryModel, load_description
     from pantocat.cosim import run_scenario
@@ -60,10 +60,7 @@ def main(argv=None) -> int:
         ("simulated / wall", f"{sim_time / wall:.2f} x real time   [target >= 2]"),
         ("co-simulation / lower bound", f"{wall / wall_lb:.2f}   [target <= 1.5]"),
     ]
-    w = max(len(r[0]) for r in rows)
-    print("pantocat co-simulation benchmark")
-    for k, v in rows:
-        print(f"  {k:<{w}}  {v}")
+    print_table("pantocat co-simulation benchmark", rows)
     return 0
 
 
