@@ -90,21 +90,23 @@ samples without contact) instead of diverging, because the unilateral
 contact clips the growing force.
 
 Limit of the iterative mode (input hold).  With the interface converged the
-coupling is implicit, but Pantograph.fmu holds the wire input constant at
-its end-of-step value (zero-order hold), which adds the spurious contact
-"damper" ``kc dt / 2`` of :class:`~pantocat.pantograph.PantographModel` to
-the reported force.  On the wire it has the sign of an *anti*-damper: once
-``kc dt / 2`` exceeds the radiation impedance ``Z`` the implicit coupling
-grows too.  Measured with :func:`coupling_growth` (``iterative=True``):
-kc = 2 MN/m grows at dt = 1 ms and 0.4 ms, decays at 0.3 and 0.25 ms
-(kc dt ≈ 600–700 N s/m ≈ 2 Z); with the pantograph's first-order
-(``input_hold = "linear"``) hold the iterative coupling decays at 0.5–5 MN/m
-and dt = 1 ms (no limit found) while explicit Gauss–Seidel still diverges.
-The orchestrator passes ``pantograph.input_hold`` of the scenario to an FMU
-that has such a parameter; the current Pantograph.fmu has only the zero-order
-hold, so on the FMUs the iterative mode at kc = 2 MN/m needs dt <= 0.3 ms
-(tests use 0.25 ms: explicit diverges into chatter there, iterative is stable,
-2–3 evaluations per step).
+coupling is implicit, but with the zero-order hold (``input_hold = "zoh"``,
+the wire input held at its end-of-step value) the pantograph's reported force
+carries the spurious contact "damper" ``kc dt / 2`` of
+:class:`~pantocat.pantograph.PantographModel`.  On the wire it has the sign
+of an *anti*-damper: once ``kc dt / 2`` exceeds about the radiation
+impedance ``Z`` the implicit coupling grows too.  Measured with
+:func:`coupling_growth` (``iterative=True``): kc = 2 MN/m grows at dt = 1 ms
+and 0.4 ms, decays at 0.3 and 0.25 ms (limit kc dt ≈ 600–800 N s/m ≈ 2 Z).
+With the first-order hold (``input_hold = "linear"``) the iterative coupling
+decays for every kc tried (0.5–20 MN/m at dt = 0.5 and 1 ms), while explicit
+Gauss–Seidel keeps its limit (kc dt 480–500 N s/m with either hold).  The
+orchestrator passes the scenario's ``pantograph.input_hold`` to the FMU's
+``input_hold`` parameter.  Through the FMUs at kc = 2 MN/m, dt = 1 ms, linear
+hold, 3 spans: explicit gives sigma = 420 N and 62 % of the samples without
+contact (chatter: the unilateral contact clips the diverging force), the
+iterative mode sigma = 92 N, 1.6 % contact loss (92.7 N at dt = 0.5 ms:
+converged), 3.1 evaluations per step on average (at most 19).
 
 Recording and ending
 --------------------

@@ -1,0 +1,360 @@
+"""Co-simulation orchestrator: verification against theory, other masters and itself.
+
+(a) rigid limit vs the §2.3 frequency-domain geometric force, (b) force balance,
+(c) convergence of the reference run, (d) libcosim, (e) explicit stability limit
+and the iterative mode, (f) bad values, plus recording, Ctrl-C and errors.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import signal
+
+import numpy as np
+import pytest
+
+from cosim_helpers import SCENARIOS, run_cosim, short_data, short_scenario
+from fmu_helpers import built_fmus, run_libcosim  # noqa: F401  (session fixture)
+from pantocat.catenary import CatenaryModel, reference_data, reference_description
+from pantocat.cosim import EXPLICIT_LIMIT, CosimError, Cosimulation, coupling_growth
+from pantocat.geometric_force import geometric_force, lowpass_filtfilt
+from pantocat.pantograph import PantographModel
+from pantocat.scenario import dump_toml, load_scenario, parse_scenario
+
+fmu = pytest.mark.fmu
+
+
+def rms_over_sigma(a, b):
+    """RMS of (a - b) over the standard deviation of b."""
+    return float(np.sqrt(np.mean((a - b) ** 2)) / np.std(b))
+
+
+# ----------------------------------------------------------------------------- basics
+@fmu
+def test_initialization_recording_and_communication_points(built_fmus):
+    sc = short_scenario(run={"distance": 30.0}, analysis={"x_start": 5.0, "x_end": 25.0})
+    r = run_cosim(sc, built_fmus)
+    n = np.arange(r.n_steps + 1)
+    assert r.complete and r.n_steps == sc.run.n_steps
+    assert np.array_equal(r.t, 0.0 + n * sc.run.dt)  # t0 + n dt, not a running sum
+    np.testing.assert_allclose(r.x, sc.run.x0 + sc.run.speed * r.t, rtol=0, atol=1e-9)
+    # pantograph starts in equilibrium pressed with F0 on the static wire at x0
+    assert r.F_contact[0] == pytest.approx(sc.pantograph.F0, rel=1e-12)
+    assert r.z_head[0] == pytest.approx(r.z_wire[0] + sc.pantograph.F0 / sc.pantograph.kc, abs=1e-12)
+    assert r.v_wire[0] == 0.0 and r.uplift_max[0] == 0.0
+    assert np.all(r.iterations[1:] == 1)
+    assert r.probe_z.shape == (r.n_steps + 1, 4)
+    assert np.all(np.isfinite(r.F_contact)) and np.all(r.F_contact >= 0)
+
+
+@fmu
+def test_csv_written_at_the_end(built_fmus, tmp_path):
+    sc = short_scenario(run={"distance": 10.0}, analysis={"x_start": 1.0, "x_end": 9.0})
+    r = run_cosim(sc, built_fmus)
+    path = r.to_csv(tmp_path / "timeseries.csv")
+    lines = path.read_text().splitlines()
+    assert lines[0].startswith("# probe_x [m] = 82.5, 110")
+    cols = lines[1].split(",")
+    assert cols[:8] == ["t", "x", "F_contact", "z_wire", "v_wire", "z_head", "v_head", "uplift_max"]
+    data = np.loadtxt(path, delimiter=",", skiprows=2)
+    assert data.shape == (r.n_steps + 1, len(cols))
+    np.testing.assert_allclose(data[:, 2], r.F_contact, rtol=1e-9)
+
+
+# ----------------------------------------------------------------------------- (a) rigid limit
+@fmu
+@pytest.mark.parametrize("kmh,F0,dt", [(90.0, 169.0, 1e-4), (320.0, 1000.0, 1e-4)])
+def test_rigid_limit_equals_geometric_force(built_fmus, kmh, F0, dt):
+    """Rigid wire at the reference catenary's static height: co-simulated force = eqs. (2.13)-(2.17).
+
+    dt = 0.1 ms: the pantograph's zero-order input hold is first order (its docstring); the
+    RMS difference over sigma is 8 % at 1 ms, 1.7 % at 0.2 ms, 0.8 % at 0.1 ms (90 km/h).
+    At 320 km/h the rigid-wire force of this geometry swings by sigma = 232 N, so with
+    F0 = 169 N the (unilateral) pantograph loses contact a third of the time and the linear
+    theory does not apply; F0 = 1000 N keeps contact -- the dynamic part of the linear
+    system does not depend on F0.
+    """
+    sc = short_scenario(run={"speed_kmh": kmh, "dt": dt, "distance": 230.0},
+                        catenary={"n_spans": 5, "element_length": 0.25, "rigid": True},
+                        pantograph={"F0": F0}, analysis={"x_start": 110.0, "x_end": 220.0})
+    r = run_cosim(sc, built_fmus)
+    assert r.F_contact.min() > 0  # contact everywhere: the bilateral theory applies
+    model = CatenaryModel(sc.description(), element_length=0.25)
+    h = model.static_height(r.x)
+    np.testing.assert_allclose(r.z_wire, h, atol=1e-12)
+    _, Fg = geometric_force(r.x, h, sc.run.speed, sc.pantograph.params(), kc=sc.pantograph.kc, z_ref=h[0])
+    m = (r.x >= 110.0) & (r.x <= 220.0)  # steady state: spans 3-4, start transient gone
+    err = rms_over_sigma(r.F_contact[m], Fg[m])
+    assert err < 0.02, f"RMS(F_cosim - F_geom)/sigma = {err:.4f} at {kmh} km/h"
+
+
+# ----------------------------------------------------------------------------- reference run
+@pytest.fixture(scope="module")
+def reference_run(built_fmus):
+    """scenarios/en50318_320.toml as shipped (10 spans, 0.25 m, dt 1 ms): ~10 s."""
+    sc = load_scenario(SCENARIOS / "en50318_320.toml")
+    return sc, run_cosim(sc, built_fmus)
+
+
+def sigma_filtered(sc, r):
+    Ff = lowpass_filtfilt(r.F_contact, 1.0 / r.dt, sc.analysis.lowpass_hz, sc.analysis.filter_order)
+    m = (r.x >= sc.analysis.x_start) & (r.x <= sc.analysis.x_end)
+    return float(np.std(Ff[m]))
+
+
+@fmu
+def test_force_balance(reference_run):
+    """Mean contact force = F0 - k1 (mean z1 - z1_static) over the analysis section.
+
+    Pantograph.fmu has no z1 output, so the recorded wire inputs are replayed through the
+    in-process PantographModel (the FMU's own model): it reproduces the FMU's force to
+    round-off, and gives z1.  Summing the mass equations, the chain springs cancel:
+    sum m_i z_i'' + d1 z1' + k1 (z1 - z1s) = F0 - F, so over a long section inertia and
+    damping average out.  Fm < F0 because the frame rises on average (the wire is
+    lifted by the pantograph, more than its presag lowers it): k1 (mean z1 - z1s) > 0.
+    """
+    sc, r = reference_run
+    pan = PantographModel(sc.pantograph.params(), kc=sc.pantograph.kc, dc=sc.pantograph.dc,
+                          input_hold=sc.pantograph.input_hold)
+    pan.initialize(r.z_wire[0], r.v_wire[0])
+    z1 = np.empty_like(r.t)
+    F = np.empty_like(r.t)
+    z1[0], F[0] = pan.z[0], pan.F_contact
+    for n in range(r.n_steps):  # Gauss-Seidel: step n sees the wire state of t_{n+1}
+        pan.step(r.dt, r.z_wire[n + 1], r.v_wire[n + 1])
+        z1[n + 1], F[n + 1] = pan.z[0], pan.F_contact
+    np.testing.assert_allclose(F, r.F_contact, rtol=1e-9, atol=1e-9)
+    m = (r.x >= sc.analysis.x_start) & (r.x <= sc.analysis.x_end)
+    Fm = r.F_contact[m].mean()
+    k1 = sc.pantograph.k[0]
+    predicted = sc.pantograph.F0 - k1 * (z1[m].mean() - z1[0])
+    assert Fm == pytest.approx(predicted, rel=5e-3)
+    assert 0 < sc.pantograph.F0 - Fm < 0.1 * sc.pantograph.F0  # measured: 5.7 N
+    assert z1[m].mean() > z1[0]
+
+
+@fmu
+def test_convergence_reference_320(reference_run, built_fmus):
+    """Halving dt and halving the element length each change sigma (0-20 Hz) by < 1 %."""
+    sc, r = reference_run
+    s0 = sigma_filtered(sc, r)
+    sc_dt = sc.replace(run={"dt": sc.run.dt / 2})
+    s_dt = sigma_filtered(sc_dt, run_cosim(sc_dt, built_fmus))
+    sc_el = sc.replace(catenary={"element_length": sc.catenary.element_length / 2})
+    s_el = sigma_filtered(sc_el, run_cosim(sc_el, built_fmus))
+    assert abs(s_dt / s0 - 1) < 0.01, (s0, s_dt)
+    assert abs(s_el / s0 - 1) < 0.01, (s0, s_el)
+
+
+# ----------------------------------------------------------------------------- (d) libcosim
+@fmu
+def test_libcosim_equals_orchestrator_jacobi(built_fmus, tmp_path):
+    """libcosim's fixed-step master steps every slave with the inputs of the previous
+    communication point, then transfers: exactly our Jacobi mode (not Gauss-Seidel)."""
+    data = reference_data()
+    data["layout"]["n_spans"] = 4
+    cfg = tmp_path / "four_spans.toml"
+    cfg.write_text(dump_toml(data))
+    n_steps = 400
+    d = short_data(run={"coupling": "jacobi", "distance": n_steps * 1e-3 * 320 / 3.6},
+                   analysis={"x_start": 5.0, "x_end": 30.0})
+    d["catenary"] = {"config": str(cfg), "element_length": 0.5}  # same file for both masters
+    sc = parse_scenario(d, source="libcosim test")
+    r = run_cosim(sc, built_fmus)
+    r_gs = run_cosim(sc.replace(run={"coupling": "gauss-seidel"}), built_fmus)
+    initial = {"catenary.config": str(cfg), "catenary.speed": sc.run.speed, "catenary.x0": 0.0,
+               "catenary.element_length": sc.catenary.element_length, "catenary.alpha": sc.catenary.alpha,
+               "catenary.scheme": sc.catenary.scheme}
+    for i, x in enumerate(sc.output.probes, start=1):
+        initial[f"catenary.probe_x[{i}]"] = x
+    for k, v in sc.pantograph.fmu_values().items():
+        initial[f"pantograph.{k}"] = v
+    res = run_libcosim({"catenary": built_fmus["Catenary"], "pantograph": built_fmus["Pantograph"]},
+                       n_steps=n_steps, h=sc.run.dt, initial=initial,
+                       connections=[("catenary.z_wire", "pantograph.z_wire"),
+                                    ("catenary.v_wire", "pantograph.v_wire"),
+                                    ("pantograph.F_contact", "catenary.F_contact")],
+                       outputs=["pantograph.F_contact", "catenary.z_wire"])
+    assert res["ok"], res
+    lc = np.array(res["values"])
+    F_lc = lc[:, 0]
+    scale = np.max(np.abs(r.F_contact))
+    assert np.max(np.abs(F_lc - r.F_contact[1:n_steps + 1])) / scale < 1e-6
+    np.testing.assert_allclose(lc[:, 1], r.z_wire[1:n_steps + 1], rtol=0, atol=1e-9)
+    # the ordering matters: Gauss-Seidel differs by far more than round-off
+    assert np.max(np.abs(F_lc - r_gs.F_contact[1:n_steps + 1])) / scale > 1e-3
+
+
+# ----------------------------------------------------------------------------- (e) stability
+@pytest.fixture(scope="module")
+def three_span_model():
+    """Reference catenary data, 3 spans, 0.25 m elements (the reference discretization)."""
+    return CatenaryModel(reference_description(n_spans=3), element_length=0.25)
+
+
+@pytest.mark.parametrize("dt", [1e-3, 5e-4])
+def test_explicit_stability_limit_kc_dt(three_span_model, dt):
+    """Explicit Gauss-Seidel: stable at kc*dt = 480 N s/m, unstable at 500 N s/m (docstring table)."""
+    stable, unstable = EXPLICIT_LIMIT["kc_dt_stable"], EXPLICIT_LIMIT["kc_dt_unstable"]
+    assert coupling_growth(three_span_model, 50e3, dt) < 0.5  # the default kc: wide margin
+    assert coupling_growth(three_span_model, stable / dt, dt) < 1.0
+    assert coupling_growth(three_span_model, unstable / dt, dt) > 1.0
+    assert coupling_growth(three_span_model, 2e6, dt) == math.inf or coupling_growth(three_span_model, 2e6, dt) > 1e3
+    # the group is ~1.4 x the contact-wire impedance 2 sqrt(T mu)
+    assert 1.2 < stable / EXPLICIT_LIMIT["contact_wire_impedance"] < 1.6
+
+
+def test_iterative_limit_depends_on_the_input_hold(three_span_model):
+    """Converged (implicit) interface at kc = 2 MN/m: the zero-order hold's anti-damper kc dt/2
+    destabilizes it at 1 ms but not at 0.25 ms; the linear hold is stable at 1 ms."""
+    m = three_span_model
+    assert coupling_growth(m, 2e6, 1e-3, iterative=True) > 1.0
+    assert coupling_growth(m, 2e6, 2.5e-4, iterative=True) < 1.0
+    assert coupling_growth(m, 2e6, 1e-3, iterative=True, input_hold="linear") < 1.0
+    assert coupling_growth(m, 2e6, 1e-3, iterative=False, input_hold="linear") > 1.0
+
+
+def band_rms(F, fs, lo, hi):
+    """RMS of the force content between lo and hi [Hz] (Welch estimate)."""
+    from scipy.signal import welch
+
+    f, P = welch(F - F.mean(), fs=fs, nperseg=512)
+    band = (f >= lo) & (f < hi)
+    return float(np.sqrt(np.sum(P[band]) * (f[1] - f[0])))
+
+
+def _has_input_hold(fmus) -> bool:
+    from fmpy import read_model_description
+
+    md = read_model_description(str(fmus["Pantograph"]))
+    return any(v.name == "input_hold" for v in md.modelVariables)
+
+
+@fmu
+def test_iterative_mode_stable_at_2MN_where_explicit_is_not(built_fmus):
+    """kc = 2 MN/m, dt = 1 ms (kc dt = 2000 N s/m, four times the explicit limit), linear hold.
+
+    Explicit: the unilateral contact clips the diverging force into chatter (measured
+    sigma 420 N, 62 % of samples without contact).  Iterative: sigma 92 N, 1.6 % contact
+    loss, converged in dt (92.7 N at 0.5 ms), ~3 evaluations per step.
+    """
+    if not _has_input_hold(built_fmus):
+        pytest.skip("Pantograph.fmu has no input_hold parameter (zero-order hold only)")
+    kw = dict(run={"dt": 1e-3, "distance": 100.0, "tol": 1e-3, "max_iterations": 30},
+              catenary={"n_spans": 3, "element_length": 0.25},
+              pantograph={"kc": 2e6, "input_hold": "linear"}, analysis={"x_start": 10.0, "x_end": 100.0})
+    sc = short_scenario(**kw)
+    r_exp = run_cosim(sc, built_fmus)
+    r_it = run_cosim(sc.replace(run={"iterative": True}), built_fmus)
+    r_half = run_cosim(sc.replace(run={"iterative": True, "dt": 5e-4}), built_fmus)
+    Fe, Fi, Fh = (r.F_contact[r.x > 10.0] for r in (r_exp, r_it, r_half))
+    assert np.mean(Fe <= 0) > 0.4 and Fe.std() > 3 * Fi.std()  # explicit: chatter
+    assert np.mean(Fi <= 0) < 0.05 and np.all(np.isfinite(Fi))
+    assert Fi.std() == pytest.approx(Fh.std(), rel=0.02)  # iterative: converged in dt
+    assert Fi.mean() == pytest.approx(Fh.mean(), rel=0.01)
+    its = r_it.iterations[1:]
+    assert its.mean() < 4.0 and its.max() <= 30
+
+
+@fmu
+def test_iterative_zoh_stable_at_2MN_small_dt(built_fmus):
+    """Zero-order hold: the iterative mode needs kc dt < ~600 N s/m (docstring); at
+    dt = 0.25 ms (kc dt = 500, at the explicit limit) it is stable while explicit chatters:
+    the unilateral contact clips the explicit growth into contact losses and a spurious
+    200-500 Hz component twice the iterative one; the 0-20 Hz band agrees."""
+    kw = dict(run={"dt": 2.5e-4, "distance": 60.0, "tol": 1e-3, "max_iterations": 30},
+              catenary={"n_spans": 3, "element_length": 0.25}, pantograph={"kc": 2e6, "input_hold": "zoh"},
+              analysis={"x_start": 10.0, "x_end": 60.0})
+    sc = short_scenario(**kw)
+    r_exp = run_cosim(sc, built_fmus)
+    r_it = run_cosim(sc.replace(run={"iterative": True}), built_fmus)
+    m = r_it.x > 10.0
+    fs = 1.0 / sc.run.dt
+    Fe, Fi = r_exp.F_contact[m], r_it.F_contact[m]
+    spurious_exp, spurious_it = band_rms(Fe, fs, 200, 500), band_rms(Fi, fs, 200, 500)
+    assert spurious_exp > 1.6 * spurious_it, (spurious_exp, spurious_it)
+    assert np.mean(Fe <= 0) > 1.3 * np.mean(Fi <= 0)
+    assert band_rms(Fe, fs, 0, 20) == pytest.approx(band_rms(Fi, fs, 0, 20), rel=0.1)
+    assert np.sqrt(np.mean(np.diff(Fe) ** 2)) > 1.5 * np.sqrt(np.mean(np.diff(Fi) ** 2))
+    its = r_it.iterations[1:]
+    assert its.mean() < 4.0 and its.max() <= 30
+    assert np.all(np.isfinite(Fi)) and Fi.max() < 10 * sc.pantograph.F0
+
+
+@fmu
+def test_iterative_equals_explicit_at_50kN(built_fmus):
+    """At kc = 50 kN/m both modes agree to the explicit coupling's lag error (~5 % of sigma)."""
+    sc = short_scenario(run={"distance": 100.0}, analysis={"x_start": 20.0, "x_end": 100.0})
+    r_exp = run_cosim(sc, built_fmus)
+    r_it = run_cosim(sc.replace(run={"iterative": True}), built_fmus)
+    m = r_exp.x > 10.0
+    assert rms_over_sigma(r_exp.F_contact[m], r_it.F_contact[m]) < 0.08
+    assert 1.5 < r_it.iterations[1:].mean() <= 3.0
+
+
+# ----------------------------------------------------------------------------- (f) errors
+@fmu
+@pytest.mark.parametrize("target,values,expect", [
+    ("pantograph", {"kc": -1.0}, "kc"),
+    ("pantograph", {"m2": 0.0}, "m2"),
+    ("catenary", {"alpha": 0.5}, "alpha"),
+    ("catenary", {"scheme": "euler"}, "scheme"),
+    ("catenary", {"speed": 5000.0}, "beyond the end of the line"),
+    ("catenary", {"probe_x[1]": 5000.0}, "probe_x[1]"),
+])
+def test_bad_fmu_parameters_give_clear_errors(built_fmus, target, values, expect):
+    sc = short_scenario(run={"distance": 10.0}, analysis={"x_start": 1.0, "x_end": 9.0})
+    kw = {"pantograph_values" if target == "pantograph" else "catenary_values": values}
+    with pytest.raises(CosimError) as exc:
+        Cosimulation(sc, built_fmus["Pantograph"], built_fmus["Catenary"], **kw).run(progress=False)
+    assert expect in str(exc.value), str(exc.value)
+
+
+@fmu
+def test_unknown_variable_and_missing_fmu(built_fmus, tmp_path):
+    sc = short_scenario(run={"distance": 10.0}, analysis={"x_start": 1.0, "x_end": 9.0})
+    with pytest.raises(CosimError, match="has no variable 'nope'"):
+        Cosimulation(sc, built_fmus["Pantograph"], built_fmus["Catenary"], pantograph_values={"nope": 1.0})
+    with pytest.raises(CosimError, match="FMU not found"):
+        Cosimulation(sc, tmp_path / "none.fmu", built_fmus["Catenary"])
+
+
+@fmu
+def test_fmu_step_error_stops_with_log_and_keeps_steps(built_fmus):
+    sc = short_scenario(run={"distance": 10.0}, analysis={"x_start": 1.0, "x_end": 9.0})
+    sim = Cosimulation(sc, built_fmus["Pantograph"], built_fmus["Catenary"])
+    orig = sim._cat_step
+
+    def poisoned(t, F):
+        out = orig(t, F)
+        if t >= 10 * sc.run.dt - 1e-12:
+            out = list(out)
+            out[0] = float("nan")  # the pantograph FMU rejects a non-finite wire height
+        return out
+
+    sim._cat_step = poisoned
+    with pytest.raises(CosimError) as exc:
+        sim.run(progress=False)
+    msg = str(exc.value)
+    assert "pantograph: fmi2DoStep at t = 0.01 s returned DISCARD" in msg
+    assert "z_wire" in msg  # the FMU's own log message is included
+    assert exc.value.result is not None and exc.value.result.n_steps == 10
+    assert sim.pan is None and sim.cat is None  # freed
+
+
+@fmu
+def test_ctrl_c_stops_cleanly_and_keeps_what_was_computed(built_fmus):
+    sc = short_scenario(run={"distance": 20.0}, analysis={"x_start": 1.0, "x_end": 19.0})
+    sim = Cosimulation(sc, built_fmus["Pantograph"], built_fmus["Catenary"])
+
+    def interrupt(n, s):
+        if n == 25:
+            os.kill(os.getpid(), signal.SIGINT)
+
+    r = sim.run(progress=False, callback=interrupt)
+    assert r.interrupted and not r.complete
+    assert 25 <= r.n_steps <= 26 and r.t.size == r.n_steps + 1
+    assert np.all(np.isfinite(r.F_contact))
+    assert sim.pan is None and sim.cat is None
+    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler
