@@ -126,8 +126,8 @@ def test_head_mass_third_mode_tends_to_sqrt_kc_over_m3():
         assert rel[-1] < 1e-4
     per = {e["m3_kg"]: e for e in r.summary["m3"]}
     # heavier head: proportionally stiffer contact for the same contact resonance
-    assert per[12.0]["kc_for_target_N_per_m"]["90"] / per[6.0]["kc_for_target_N_per_m"]["90"] == pytest.approx(2.0,
-                                                                                                                rel=0.01)
+    ratio = per[12.0]["kc_for_target_N_per_m"]["90"] / per[6.0]["kc_for_target_N_per_m"]["90"]
+    assert ratio == pytest.approx(2.0, rel=0.01)
     assert modal_frequencies(P, per[6.0]["kc_for_target_N_per_m"]["90"])[-1] == pytest.approx(90.0, rel=1e-9)
 
 

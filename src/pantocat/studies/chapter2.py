@@ -434,8 +434,9 @@ def routes_study(params: PantographParams | None = None, speed_kmh: float = 90.0
     for kc in kcs:
         t, Fd = study_force(x, h, v, params, kc, route="displacement", mean_section=mask)
         _, Fv = study_force(x, h, v, params, kc, route="velocity", mean_section=mask)
-        _, Fd20 = study_force(x, h, v, params, kc, route="displacement", lowpass_hz=lowpass_hz, order=order, mean_section=mask)
-        _, Fv20 = study_force(x, h, v, params, kc, route="velocity", lowpass_hz=lowpass_hz, order=order, mean_section=mask)
+        lp = dict(lowpass_hz=lowpass_hz, order=order, mean_section=mask)
+        _, Fd20 = study_force(x, h, v, params, kc, route="displacement", **lp)
+        _, Fv20 = study_force(x, h, v, params, kc, route="velocity", **lp)
         scale = float(np.max(np.abs(Fd)))
         f3, zeta = contact_mode(params, kc)
         rs = _stats(x, Fd, mask)
@@ -444,6 +445,7 @@ def routes_study(params: PantographParams | None = None, speed_kmh: float = 90.0
             "kc_N_per_m": float(kc),
             "contact_mode_Hz": f3,
             "contact_mode_damping_ratio": zeta,
+            "dropper_harmonic_f3_d_over_v": f3 * DROPPER_SPACING / v,
             "max_route_diff_rel_raw": float(np.max(np.abs(Fd - Fv)) / scale),
             "max_route_diff_rel_filtered": float(np.max(np.abs(Fd20 - Fv20)) / float(np.max(np.abs(Fd20)))),
             "raw_min_N": rs["min"], "raw_max_N": rs["max"], "raw_sigma_over_Fm": rs["sigma_over_Fm"],
@@ -547,7 +549,8 @@ def kc_sweep_study(params: PantographParams | None = None, speeds_kmh=(90.0, 320
         # peaks of the raw curve and their relation to the geometry lines
         pk = _local_maxima(raw)
         peaks = [{"kc_N_per_m": float(kcs[i]), "f3_Hz": float(f3[i]), "sigma_over_Fm": float(raw[i]),
-                  "line_number_f3_L_over_v": float(f3[i] * span / v)} for i in pk]
+                  "line_number_f3_L_over_v": float(f3[i] * span / v),
+                  "dropper_harmonic_f3_d_over_v": float(f3[i] * DROPPER_SPACING / v)} for i in pk]
         win = (kcs >= peak_window[0]) & (kcs <= peak_window[1])
         iw = np.array([i for i in pk if win[i]], dtype=int)  # interior local maxima in the window
         main_peak = None
@@ -559,6 +562,7 @@ def kc_sweep_study(params: PantographParams | None = None, speeds_kmh=(90.0, 320
                 "window_N_per_m": [float(peak_window[0]), float(peak_window[1])],
                 "kc_N_per_m": float(kcs[i]), "f3_Hz": float(f3[i]), "sigma_over_Fm": float(raw[i]),
                 "line_number_f3_L_over_v": float(f3[i] * span / v),
+                "dropper_harmonic_f3_d_over_v": float(f3[i] * DROPPER_SPACING / v),
                 "predicted_line_n": None if j is None else int(cross["n"][j]),
                 "predicted_kc_N_per_m": None if j is None else float(cross["kc"][j]),
                 "predicted_f_Hz": None if j is None else float(cross["f_hz"][j]),
