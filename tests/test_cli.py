@@ -1,0 +1,114 @@
+"""``pantocat`` command line: run a short scenario end to end; clean errors."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from fmu_helpers import built_fmus  # noqa: F401  (session fixture)
+from pantocat import cli
+
+SHORT = """
+name = "cli short run"
+[run]
+speed_kmh = 300.0
+[catenary]
+n_spans = 4
+element_length = 0.5
+[output]
+plots = true
+"""
+
+
+def write(tmp_path, text, name="s.toml") -> Path:
+    p = tmp_path / name
+    p.write_text(text)
+    return p
+
+
+@pytest.mark.fmu
+def test_run_writes_csv_json_pngs(tmp_path, built_fmus, capsys):
+    scen = write(tmp_path, SHORT)
+    out = tmp_path / "out"
+    code = cli.main(["run", str(scen), "--out", str(out), "--no-progress",
+                     "--fmu-dir", str(built_fmus["Pantograph"].parent)])
+    text = capsys.readouterr().out
+    assert code == 0, text
+    for name in ("timeseries.csv", "summary.json", "contact_force.png", "spectrum.png", "uplift.png",
+                 "head_trajectory.png"):
+        assert (out / name).is_file() and (out / name).stat().st_size > 0, name
+    summary = json.loads((out / "summary.json").read_text())
+    st = summary["statistics"]
+    assert {"Fm", "sigma", "Fm_plus_3sigma", "Fm_minus_3sigma", "contact_loss_percent", "max_uplift",
+            "sigma_over_Fm"} <= set(st)
+    assert summary["scenario"]["run"]["speed_kmh"] == pytest.approx(300.0)
+    assert summary["run"]["steps"] == summary["run"]["steps_planned"] > 0 and summary["run"]["complete"]
+    assert summary["run"]["wall_time_s"] > 0
+    assert set(summary["versions"]) >= {"pantocat", "numpy", "scipy", "fmpy", "pythonfmu"}
+    assert all(summary["versions"][k] for k in ("pantocat", "numpy", "scipy", "fmpy", "pythonfmu"))
+    data = np.loadtxt(out / "timeseries.csv", delimiter=",", skiprows=2)
+    assert data.shape[0] == summary["run"]["steps"] + 1
+    assert "Fm (mean)" in text and "sigma / Fm" in text and "Fm - 3 sigma" in text
+
+
+@pytest.mark.fmu
+def test_run_no_plots(tmp_path, built_fmus, capsys):
+    scen = write(tmp_path, SHORT.replace("n_spans = 4", "n_spans = 3"))
+    out = tmp_path / "out"
+    assert cli.main(["run", str(scen), "--out", str(out), "--no-progress", "--no-plots",
+                     "--fmu-dir", str(built_fmus["Pantograph"].parent)]) == 0
+    assert not list(out.glob("*.png"))
+    assert (out / "summary.json").is_file()
+
+
+def test_bad_scenario_exit_2_clean_message(tmp_path, capsys):
+    scen = write(tmp_path, SHORT.replace("speed_kmh = 300.0", "speed_kmh = -3.0\ncolour = 1"))
+    code = cli.main(["run", str(scen), "--out", str(tmp_path / "o")])
+    err = capsys.readouterr().err
+    assert code == 2
+    assert "run.speed_kmh: must be in (0, 600] km/h, got -3" in err
+    assert "run.colour: unknown key" in err
+    assert "Traceback" not in err
+    assert not (tmp_path / "o").exists()
+    assert cli.main(["run", str(tmp_path / "missing.toml")]) == 2
+    assert "file not found" in capsys.readouterr().err
+
+
+def test_console_script_bad_scenario_no_traceback(tmp_path):
+    scen = write(tmp_path, "[run]\nspeed_kmh = 'fast'\n")
+    exe = Path(sys.executable).with_name("pantocat")
+    cmd = [str(exe)] if exe.is_file() else [sys.executable, "-m", "pantocat.cli"]
+    proc = subprocess.run(cmd + ["run", str(scen)], capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 2
+    assert "run.speed_kmh: must be a number" in proc.stderr
+    assert "Traceback" not in proc.stderr
+
+
+def test_usage_errors_exit_2(capsys):
+    assert cli.main([]) == 2
+    assert cli.main(["frobnicate"]) == 2
+
+
+def test_study_dispatch_and_missing_module(tmp_path, monkeypatch, capsys):
+    calls = []
+    import types
+
+    fake = types.ModuleType("pantocat.studies")
+    fake.main = lambda argv: calls.append(argv) or 0
+    monkeypatch.setitem(sys.modules, "pantocat.studies", fake)
+    assert cli.main(["study", "x.toml", "--out", "d"]) == 0
+    assert calls == [["x.toml", "--out", "d"]]
+    monkeypatch.setitem(sys.modules, "pantocat.studies", None)  # import fails
+    assert cli.main(["study", "x.toml"]) == 2
+    assert "'pantocat study' is not available" in capsys.readouterr().err
+
+
+def test_find_build_script_from_checkout():
+    script = cli.find_build_script()
+    assert script is not None and script.name == "build.py"
+    assert (script.parent / "src" / "pantocat" / "cli.py").is_file()
