@@ -94,7 +94,10 @@ def analyse(result, scenario):
     from .statistics import contact_statistics
 
     an = scenario.analysis
-    stats = contact_statistics(result.x, result.F_contact, section=(an.x_start, an.x_end), t=result.t,
+    x_end = an.x_end
+    if not result.complete and result.x.size and result.x[-1] < x_end:
+        x_end = float(result.x[-1])  # interrupted run: statistics of the part computed
+    stats = contact_statistics(result.x, result.F_contact, section=(an.x_start, x_end), t=result.t,
                                lowpass_hz=an.lowpass_hz, order=an.filter_order, uplift=result.uplift_max)
     filtered = lowpass_filtfilt(result.F_contact, 1.0 / result.dt, an.lowpass_hz, an.filter_order)
     return stats, filtered
@@ -104,7 +107,8 @@ def format_statistics(stats, scenario) -> str:
     """The statistics table printed by ``pantocat run``."""
     an = scenario.analysis
     rows = [
-        ("section", f"{an.x_start:g} – {an.x_end:g} m ({stats.n_samples} samples)"),
+        ("section", f"{stats.section[0]:g} – {stats.section[1]:g} m ({stats.n_samples} samples)"
+                    + ("" if stats.section[1] == an.x_end else f"  (cut short: planned to {an.x_end:g} m)")),
         ("filter", f"0–{an.lowpass_hz:g} Hz, zero phase"),
         ("Fm (mean)", f"{stats.Fm:9.2f} N"),
         ("sigma", f"{stats.sigma:9.2f} N"),
