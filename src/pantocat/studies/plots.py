@@ -206,16 +206,21 @@ def plot_kc_sweep(result, out_dir) -> list[str]:
         fr = tab["f_Hz"]
         sel = (fr > 0) & (fr <= 160)
         for j, kc in enumerate(d["spectra_kc"]):
-            ax.semilogy(fr[sel], np.maximum(tab[f"amp_N_kc{kc:g}"][sel], 1e-6), color=f"C{j}", lw=0.8,
-                        label=f"kc = {_kc_label(kc)}")
+            A = tab[f"amp_N_kc{kc:g}"]
+            step = max(1, int(round((v / 3.6 / d["span"]) / fr[1])))  # FFT bins per span harmonic v/L
+            lines = np.zeros(fr.size, bool)
+            lines[::step] = True
+            lines &= sel  # the span harmonics n v/L only (whole spans: exact lines)
+            ax.semilogy(fr[lines], A[lines], ".-", color=f"C{j}", lw=0.7, ms=3,
+                        label=f"kc = {_kc_label(kc)} (f3 = {np.interp(np.log(kc), np.log(kcs), f3):.1f} Hz)")
             ax.axvline(np.interp(np.log(kc), np.log(kcs), f3), color=f"C{j}", ls=":", lw=1)
         for b in bands:
             ax.axvline(b, color="k", ls="--", lw=0.8)
         ax.set_ylim(bottom=1e-3)
         ax.set_xlabel("frequency f [Hz]")
         ax.set_ylabel("single-sided amplitude [N]")
-        ax.set_title(f"Amplitude spectrum of the unfiltered force, {v:g} km/h (dotted: contact mode f3; "
-                     f"dashed: band edges {', '.join(f'{b:g}' for b in bands)} Hz)", fontsize=10)
+        ax.set_title(f"Amplitude spectrum of the unfiltered force, {v:g} km/h, lines n·v/L joined (dotted: "
+                     f"contact mode f3; dashed: band edges {', '.join(f'{b:g}' for b in bands)} Hz)", fontsize=10)
         ax.grid(alpha=0.3, which="both")
         ax.legend(fontsize=8)
     fig.tight_layout()
