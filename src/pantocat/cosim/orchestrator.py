@@ -125,7 +125,6 @@ the FMU's log; the steps computed before are in ``CosimError.result``.
 from __future__ import annotations
 
 import math
-import os
 import shutil
 import signal
 import sys
