@@ -326,6 +326,16 @@ class RigidWire:
         h = self.model.static_height(np.asarray([lo, hi]))
         return float((h[1] - h[0]) / (hi - lo))
 
+    def table(self, t) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Vectorized :meth:`at` for an array of times: ``(x, z_wire, v_wire)`` arrays."""
+        x = np.clip(self.x0 + self.speed * np.asarray(t, dtype=float), self.model.x_min, self.model.x_max)
+        e = 1e-5
+        lo = np.maximum(x - e, self.model.x_min)
+        hi = np.minimum(x + e, self.model.x_max)
+        z = np.asarray(self.model.static_height(x), dtype=float)
+        slope = (self.model.static_height(hi) - self.model.static_height(lo)) / (hi - lo)
+        return x, z, slope * self.speed
+
     def at(self, t: float) -> tuple[float, float, float]:
         """``(x, z_wire, v_wire)`` at time ``t`` (from the start)."""
         x = self.x0 + self.speed * t
@@ -463,6 +473,7 @@ class Cosimulation:
             model = CatenaryModel(sc.description(), element_length=sc.catenary.element_length)
             self.probe_x = self.probe_x[:4]
             self.wire = RigidWire(model, sc.run.speed, sc.run.x0, self.probe_x)
+            self._rigid = self.wire.table(np.arange(self.n_steps + 1) * self.dt)
         else:
             if catenary_fmu is None:
                 raise CosimError("a Catenary FMU is needed unless catenary.rigid = true")
@@ -527,8 +538,9 @@ class Cosimulation:
     # ------------------------------------------------------------------ stepping
     def _cat_step(self, t: float, F: float) -> list[float]:
         if self.cat is None:
-            x, z, v = self.wire.at(t + self.dt - self.t0)
-            return [z, v, x, 0.0]
+            n = int(round((t - self.t0) / self.dt)) + 1
+            x, z, v = (a[n] for a in self._rigid)
+            return [float(z), float(v), float(x), 0.0]
         self.cat.fmu.setReal(self._cat_in, [F])
         self._do_step(self.cat, t)
         return self.cat.fmu.getReal(self._cat_out)
