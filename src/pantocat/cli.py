@@ -215,6 +215,10 @@ def _cmd_run(args) -> int:
         print(format_statistics(res["stats"], scenario))
     else:
         print(f"no statistics: {res['summary']['statistics_error']}", file=sys.stderr)
+    if scenario.run.iterative and result.n_steps:
+        its = result.iterations[1:]
+        print(f"iterative coupling: {its.mean():.2f} evaluations per step on average, at most {int(its.max())} "
+              f"(tol {scenario.run.tol:g} N)")
     print(f"{result.n_steps} steps in {result.wall_time:.1f} s wall "
           f"({(result.t[-1] - result.t[0]) / max(result.wall_time, 1e-9):.2f} s simulated per s); "
           f"results in {out_dir}")
