@@ -60,7 +60,8 @@ def test_geometric_force_mean_is_F0_and_force_is_span_periodic():
 
 # ---------------------------------------------------------------- routes
 def test_routes_agree_to_round_off_and_high_kc_dips_are_the_contact_mode():
-    r = c2.routes_study(speed_kmh=90.0, kcs=(50e3, 1e6, 2e6), n_spans=8, skip_spans=3, dx=0.05, dx_coarse=0.25)
+    r = c2.routes_study(speed_kmh=90.0, kcs=(50e3, 1e6, 2e6), n_spans=8, skip_spans=3, dx=0.05, dx_coarse=0.25,
+                        loss_speeds_kmh=(90.0, 320.0), loss_kcs=(50e3, 216e3))
     assert r.summary["max_route_diff_rel"] < 1e-9
     e50, e1m, _ = r.summary["kc"]
     Fm = e1m["Fm_N"]
@@ -73,6 +74,18 @@ def test_routes_agree_to_round_off_and_high_kc_dips_are_the_contact_mode():
     # a grid whose Nyquist frequency (50 Hz) is below f3 silently removes the ringing
     assert e1m["coarse_nyquist_Hz"] < e1m["contact_mode_Hz"]
     assert e1m["coarse_raw_min_N"] > 0.7 * Fm
+    # the FFT force is the steady state of the time-domain pantograph (bilateral) on the same wire
+    assert e50["time_domain_bilateral_sigma_ratio"] == pytest.approx(1.0, abs=0.01)
+    assert e1m["time_domain_bilateral_sigma_ratio"] == pytest.approx(1.0, abs=0.01)
+    # contact-loss indicator vs the physical (unilateral) pantograph
+    slow, fast = r.summary["contact_loss"]
+    s50 = slow["rows"][0]
+    assert s50["bilateral_min_N"] > 0 and s50["unilateral_contact_loss_percent"] == 0.0
+    assert s50["unilateral_sigma_over_Fm_filtered"] == pytest.approx(s50["bilateral_sigma_over_Fm_filtered"],
+                                                                     rel=1e-2)
+    for row in fast["rows"]:  # rigid wire at 320 km/h: the bilateral force goes negative, contact is lost
+        assert row["bilateral_min_N"] < 0 and row["bilateral_share_F_le_0_percent"] > 10
+        assert row["unilateral_contact_loss_percent"] > 20
 
 
 # -------------------------------------------------------------- kc sweep

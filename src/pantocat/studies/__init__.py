@@ -91,6 +91,11 @@ STUDIES: dict[str, tuple[str, dict, str]] = {
         "lowpass_hz": _f(20.0, 0.0, 500.0, lo_open=True, unit="Hz"),
         "order": _i(6, 1, 12),
         "dx_coarse": _f(0.25, 0.0, 5.0, unit="m"),
+        "loss_speeds_kmh": _fl([90.0, 320.0], unit="km/h", max_len=4),
+        "loss_kcs": _fl([50e3, 100e3, 170e3, 216e3, 350e3, 600e3, 1e6, 1.5e6, 2e6], unit="N/m", max_len=20),
+        "time_domain_check": ("bool", True, None, ""),
+        "td_refine": _i(4, 1, 16),
+        "loss_refine": _i(2, 1, 16),
         **_GEOM,
     }, "velocity vs displacement route, raw/filtered, contact-loss indicator (Fig 2.7)"),
     "kc_sweep": ("kc_sweep_study", {
@@ -145,6 +150,11 @@ def _check(p: Problems, key: str, spec, value):
             p.add(key, f"must be an integer in [{lo}, {hi}], got {value!r}")
             return None
         return int(value)
+    if kind == "bool":
+        if not isinstance(value, bool):
+            p.add(key, f"must be true or false, got {value!r}")
+            return None
+        return value
     if kind == "str":
         if value not in lim:
             p.add(key, f"must be one of {', '.join(repr(c) for c in lim)}, got {value!r}")

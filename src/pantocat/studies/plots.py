@@ -130,7 +130,9 @@ def plot_routes(result, out_dir) -> list[str]:
     x0 = x[mask][0] + 5 * span if x[mask][-1] - x[mask][0] > 8 * span else x[mask][0]
     sel = (x >= x0) & (x <= x0 + 3 * span)
     n = len(d["per"])
-    fig, axes = plt.subplots(n + 1, 1, figsize=(11, 2.6 * (n + 1)), sharex=False)
+    d = dict(d, Fm=d["per"][0]["Fm_N"])
+    fig, axes = plt.subplots(n + 1, 1, figsize=(11, 2.6 * n + 4.0), sharex=False,
+                             gridspec_kw={"height_ratios": [1] * n + [1.5]})
     for ax, e in zip(axes, d["per"]):
         kc = e["kc_N_per_m"]
         tag = f"{kc:g}"
@@ -152,19 +154,30 @@ def plot_routes(result, out_dir) -> list[str]:
     axes[0].legend(fontsize=7, ncol=3, loc="upper right")
     axes[n - 1].set_xlabel("position x [m] (three spans of the analysis section)")
     ax = axes[n]
-    kcs = [e["kc_N_per_m"] for e in d["per"]]
-    ax.semilogx(kcs, [e["raw_min_N"] for e in d["per"]], "o-", label="min unfiltered force")
-    ax.semilogx(kcs, [e["filtered_min_N"] for e in d["per"]], "s-", label=f"min 0–{lp:g} Hz force")
+    axr = ax.twinx()
+    for i, blk in enumerate(d["loss"]):
+        rows = blk["rows"]
+        kk = [r["kc_N_per_m"] for r in rows]
+        c = f"C{i}"
+        ax.semilogx(kk, [r["bilateral_min_N"] / d["Fm"] for r in rows], "o-", color=c,
+                    label=f"{blk['speed_kmh']:g} km/h: min of the unfiltered bilateral force / Fm")
+        if "unilateral_contact_loss_percent" in rows[0]:
+            axr.semilogx(kk, [r["unilateral_contact_loss_percent"] for r in rows], "s--", color=c, mfc="none",
+                         label=f"{blk['speed_kmh']:g} km/h: time without contact, unilateral pantograph")
     if "coarse_raw_min_N" in d["per"][0]:
-        ax.semilogx(kcs, [e["coarse_raw_min_N"] for e in d["per"]], "x--",
-                    label=f"min unfiltered, dx = {d['per'][0]['coarse_dx_m']:g} m "
-                          f"(Nyquist {d['per'][0]['coarse_nyquist_Hz']:.0f} Hz)")
+        ax.semilogx([e["kc_N_per_m"] for e in d["per"]], [e["coarse_raw_min_N"] / d["Fm"] for e in d["per"]],
+                    "x:", color="k", label=f"{d['speed_kmh']:g} km/h, dx = {d['per'][0]['coarse_dx_m']:g} m "
+                                           f"(Nyquist {d['per'][0]['coarse_nyquist_Hz']:.0f} Hz): min / Fm")
     ax.axhline(0, color="r", lw=0.8)
+    ax.set_yscale("symlog", linthresh=1.0)
     ax.set_xlabel("contact stiffness kc [N/m]")
-    ax.set_ylabel("minimum force [N]")
-    ax.set_title(f"Contact-loss indicator at {d['speed_kmh']:g} km/h (bilateral spring: F < 0 means a real "
-                 "pantograph would lose contact)", fontsize=9)
-    ax.legend(fontsize=8)
+    ax.set_ylabel("min force / Fm [-] (symlog)")
+    axr.set_ylabel("contact lost [% of the section]")
+    axr.set_ylim(0, 100)
+    ax.set_title("Contact-loss indicator: F < 0 of the bilateral spring = loss of contact of the real, "
+                 "unilateral pantograph (time-domain check)", fontsize=9)
+    ax.legend(fontsize=7, loc="lower left", framealpha=0.9)
+    axr.legend(fontsize=7, loc="center right", framealpha=0.9)
     ax.grid(alpha=0.3, which="both")
     fig.tight_layout()
     return [_save(fig, Path(out_dir) / "routes.png")]
