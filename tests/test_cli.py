@@ -112,3 +112,22 @@ def test_find_build_script_from_checkout():
     script = cli.find_build_script()
     assert script is not None and script.name == "build.py"
     assert (script.parent / "src" / "pantocat" / "cli.py").is_file()
+
+
+def test_catenary_static_report_command(tmp_path, capsys):
+    """`pantocat catenary` reports dropper lengths/forces and elasticity, and writes them."""
+    import json
+
+    from pantocat.cli import main
+
+    assert main(["catenary", "--n-spans", "3", "--element-length", "0.5", "--out", str(tmp_path)]) == 0
+    text = capsys.readouterr().out
+    assert "droppers of span 1" in text and "elasticity: midspan" in text
+    rep = json.loads((tmp_path / "static.json").read_text())
+    assert rep["all_droppers_in_tension"] and rep["static_residual_relative"] < 1e-10
+    assert len(rep["droppers"]) == 27 and all(d["length_m"] > 0 for d in rep["droppers"])
+    assert rep["elasticity"]["midspan_mm_per_N"] > rep["elasticity"]["support_mm_per_N"]
+    assert (tmp_path / "droppers.csv").read_text().count("\n") == 28
+    assert (tmp_path / "static.png").stat().st_size > 10_000
+    assert main(["catenary", str(tmp_path / "missing.toml")]) == 2
+    assert "config: file not found" in capsys.readouterr().err

@@ -225,6 +225,52 @@ def _cmd_run(args) -> int:
     return code
 
 
+def _cmd_catenary(args) -> int:
+    """Static state of a catenary description: droppers, support forces, elasticity."""
+    import csv
+
+    from .catenary import CatenaryModel, load_description
+    from .errors import ValidationError
+
+    try:
+        desc = load_description(args.config)
+        if args.n_spans:
+            desc = desc.replace(n_spans=args.n_spans)
+        model = CatenaryModel(desc, element_length=args.element_length)
+    except ValidationError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    rep = model.static_report()
+    m = rep["model"]
+    print(f"{desc.name or 'catenary'}: {m['n_spans']} spans x {m['span_m']:g} m, {m['n_dof']} DOFs "
+          f"(half-bandwidth {m['half_bandwidth']}), elements <= {m['element_length_max_m']:g} m")
+    print(f"static residual (independent re-solve) {rep['static_residual_relative']:.2e}, "
+          f"presag error max {1e3 * rep['presag_error_max_m']:.2e} mm, "
+          f"all droppers in tension: {rep['all_droppers_in_tension']}")
+    mid = desc.n_spans // 2
+    rows = [d for d in rep["droppers"] if d["span"] == mid]
+    if rows:
+        print(f"droppers of span {mid}:   x [m]   target z [mm]   length [m]   tension [N]")
+        for d in rows:
+            print(f"  {d['x_m']:22.2f}   {1e3 * d['target_z_m']:13.1f}   {d['length_m']:10.4f}   {d['tension_N']:11.2f}")
+    el = rep["elasticity"]
+    print(f"elasticity: midspan {el['midspan_mm_per_N']:.3f} mm/N, support {el['support_mm_per_N']:.3f} mm/N, "
+          f"uniformity {el['uniformity_percent']:.1f} %")
+    if args.out:
+        out = Path(args.out)
+        out.mkdir(parents=True, exist_ok=True)
+        with open(out / "droppers.csv", "w", newline="") as f:
+            w = csv.DictWriter(f, fieldnames=list(rep["droppers"][0]) if rep["droppers"] else ["span"])
+            w.writeheader()
+            w.writerows(rep["droppers"])
+        (out / "static.json").write_text(json.dumps(rep, indent=2) + "\n", encoding="utf-8")
+        from . import plotting
+
+        plotting.plot_static(rep, model, out / "static.png", title=desc.name)
+        print(f"written: {out / 'static.json'}, {out / 'droppers.csv'}, {out / 'static.png'}")
+    return 0
+
+
 def _cmd_study(args) -> int:
     try:
         import pantocat.studies as studies
@@ -248,6 +294,12 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--no-plots", action="store_true", help="no PNG plots")
     r.add_argument("--fmu-dir", help="where the FMUs are built/looked up (default: <repo>/fmus)")
     r.set_defaults(func=_cmd_run)
+    c = sub.add_parser("catenary", help="static state of a catenary: dropper lengths and forces, elasticity")
+    c.add_argument("config", nargs="?", default="", help="catenary description TOML (default: built-in reference)")
+    c.add_argument("--n-spans", type=int, default=None, help="override layout.n_spans")
+    c.add_argument("--element-length", type=float, default=0.25, help="target element length [m]")
+    c.add_argument("--out", help="write static.json, droppers.csv and static.png here")
+    c.set_defaults(func=_cmd_catenary)
     s = sub.add_parser("study", help="run a study (pantocat.studies)")
     s.add_argument("scenario")
     s.add_argument("rest", nargs=argparse.REMAINDER)

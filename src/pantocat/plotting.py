@@ -10,7 +10,7 @@ from pathlib import Path
 
 import numpy as np
 
-__all__ = ["plot_all", "plot_contact_force", "plot_spectrum", "plot_uplift", "plot_head_trajectory"]
+__all__ = ["plot_all", "plot_contact_force", "plot_spectrum", "plot_uplift", "plot_head_trajectory", "plot_static"]
 
 
 def _plt():
@@ -130,3 +130,35 @@ def plot_all(result, stats, filtered, scenario, out_dir) -> list[Path]:
         plot_uplift(result, scenario.span, out / "uplift.png", f"Contact-wire uplift — {name}"),
         plot_head_trajectory(result, out / "head_trajectory.png", f"Pantograph head — {name}"),
     ]
+
+
+def plot_static(report: dict, model, path, title="") -> Path:
+    """Static state: wire heights over one central span with droppers, and the elasticity."""
+    plt = _plt()
+    span = model.desc.span
+    mid = model.desc.n_spans // 2
+    x = mid * span + np.linspace(0.0, span, 400)
+    fig, (a1, a2) = plt.subplots(2, 1, figsize=(10, 6.5), sharex=True)
+    a1.plot(x - mid * span, 1e3 * model.static_height(x), color="tab:blue", label="contact wire")
+    sel = [d for d in report["droppers"] if d["span"] == mid]
+    a1.plot([d["x_m"] - mid * span for d in sel], [1e3 * d["target_z_m"] for d in sel], "o", mfc="none",
+            color="tab:red", label="target height at droppers")
+    a1.set_ylabel("contact-wire height z [mm]")
+    if len(model.desc.wires) > 1:
+        ax = a1.twinx()
+        ax.plot(x - mid * span, model.static_messenger_height(x), color="tab:orange", label="messenger")
+        ax.set_ylabel("messenger height z [m]", color="tab:orange")
+    a1.legend(loc="lower left", fontsize=8)
+    a1.grid(alpha=0.3)
+    el = report["elasticity"]
+    a2.plot(np.array(el["x_m"]) - mid * span, el["mm_per_N"], color="tab:green")
+    a2.set_xlabel(f"position in span {mid} [m]")
+    a2.set_ylabel("elasticity [mm/N]")
+    a2.set_title(f"static elasticity: midspan {el['midspan_mm_per_N']:.3f} mm/N, support "
+                 f"{el['support_mm_per_N']:.3f} mm/N, uniformity {el['uniformity_percent']:.0f} %", fontsize=9)
+    a2.grid(alpha=0.3)
+    fig.suptitle(title or "static state")
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return Path(path)

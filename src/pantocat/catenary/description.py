@@ -436,32 +436,36 @@ def single_wire_description(
     return parse_description(data, source="single wire")
 
 
+def _toml_value(v: Any) -> str:
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    if isinstance(v, int):
+        return str(v)
+    if isinstance(v, float):
+        return repr(v) if math.isfinite(v) else ("nan" if math.isnan(v) else ("inf" if v > 0 else "-inf"))
+    if isinstance(v, str):
+        return '"' + v.replace("\\", "\\\\").replace('"', '\\"').replace("\n", "\\n") + '"'
+    if isinstance(v, (list, tuple)):
+        return "[" + ", ".join(_toml_value(x) for x in v) + "]"
+    raise TypeError(f"cannot write {type(v).__name__} to TOML")
+
+
 def to_toml(data: dict) -> str:
-    """Write a description dict (as from :func:`reference_data`) back to TOML text.
+    """Write description-like data (as from :func:`reference_data`) back to TOML text.
 
-    Enough for this format: scalars, lists of numbers, tables and arrays of tables
-    (tomllib only reads).  ``parse_description(tomllib.loads(to_toml(d)))`` round-trips.
+    Enough for this project's files: scalars, lists, tables and arrays of tables
+    (tomllib only reads).  ``tomllib.loads(to_toml(d)) == d``.
     """
-
-    def val(v):
-        if isinstance(v, bool):
-            return "true" if v else "false"
-        if isinstance(v, str):
-            return '"' + v.replace("\\", "\\\\").replace('"', '\\"') + '"'
-        if isinstance(v, (list, tuple)):
-            return "[" + ", ".join(val(x) for x in v) + "]"
-        return repr(float(v)) if isinstance(v, float) else repr(v)
-
     lines = []
     for k, v in data.items():
-        if not isinstance(v, dict) and not (isinstance(v, list) and v and isinstance(v[0], dict)):
-            lines.append(f"{k} = {val(v)}")
+        if not isinstance(v, dict) and not (isinstance(v, list) and v and all(isinstance(x, dict) for x in v)):
+            lines.append(f"{k} = {_toml_value(v)}")
     for k, v in data.items():
         if isinstance(v, dict):
             lines.append(f"\n[{k}]")
-            lines += [f"{kk} = {val(vv)}" for kk, vv in v.items()]
-        elif isinstance(v, list) and v and isinstance(v[0], dict):
+            lines.extend(f"{kk} = {_toml_value(vv)}" for kk, vv in v.items())
+        elif isinstance(v, list) and v and all(isinstance(x, dict) for x in v):
             for item in v:
                 lines.append(f"\n[[{k}]]")
-                lines += [f"{kk} = {val(vv)}" for kk, vv in item.items()]
+                lines.extend(f"{kk} = {_toml_value(vv)}" for kk, vv in item.items())
     return "\n".join(lines) + "\n"

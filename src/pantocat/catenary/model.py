@@ -455,6 +455,46 @@ class CatenaryModel:
             d["dropper_tension_N_central_span"] = [round(float(v), 3) for v in s.dropper_tension[sl]]
         return d
 
+    def static_report(self, n_points: int = 45) -> dict:
+        """The static state as a user reads it (plain data, no I/O).
+
+        Dropper table (all droppers: span, x, target and achieved CW height, length,
+        tension), support forces, the independent residual check, and the
+        elasticity (uplift per unit upward force, linear) along one central span.
+        """
+        res, z = self.static_residual()
+        mesh = self.mesh
+        z_cw = z[mesh.dof(self.dropper_nodes, CW, 0)] if len(self.dropper_nodes) else np.zeros(0)
+        droppers = [
+            {
+                "span": int(sp_), "x_m": float(x), "target_z_m": float(zt), "z_m": float(zc),
+                "length_m": float(L), "tension_N": float(T),
+            }
+            for sp_, x, zt, zc, L, T in zip(self.dropper_span, self.dropper_x, self.dropper_target_z, z_cw,
+                                             self.static.dropper_length, self.static.dropper_tension)
+        ]
+        mid = self.desc.n_spans // 2
+        xs = mid * self.desc.span + np.linspace(0.0, self.desc.span, n_points)
+        e = np.array([self.elasticity(float(x)) for x in xs])
+        out = {
+            "model": self.summary(),
+            "static_residual_relative": res,
+            "presag_error_max_m": float(np.max(np.abs(z_cw - self.dropper_target_z))) if len(z_cw) else 0.0,
+            "droppers": droppers,
+            "all_droppers_in_tension": bool(np.all(self.static.dropper_tension > 0)) if len(z_cw) else True,
+            "steady_arm_force_N": [None if np.isnan(v) else float(v) for v in self.static.steady_arm_force],
+            "messenger_support_force_N": [None if np.isnan(v) else float(v) for v in self.static.messenger_support_force],
+            "elasticity": {
+                "x_m": xs.tolist(),
+                "mm_per_N": (1e3 * e).tolist(),
+                "midspan_mm_per_N": float(1e3 * self.elasticity(mid * self.desc.span + self.desc.span / 2)),
+                "support_mm_per_N": float(1e3 * self.elasticity(mid * self.desc.span)),
+            },
+        }
+        em = out["elasticity"]
+        out["elasticity"]["uniformity_percent"] = float(
+            100 * (max(em["mm_per_N"]) - min(em["mm_per_N"])) / (max(em["mm_per_N"]) + min(em["mm_per_N"])))
+        return out
 
 class CatenaryDynamics:
     """Time stepping of a :class:`CatenaryModel` about its static state.
