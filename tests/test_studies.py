@@ -114,6 +114,8 @@ def test_numerical_peak_is_contact_mode_on_dropper_cluster_line(speed, window, l
     assert mp["kc_N_per_m"] == pytest.approx(mp["predicted_kc_N_per_m"], rel=0.01)
     # ... which is a dropper-passing harmonic (n d / L near an integer)
     assert abs(mp["predicted_dropper_harmonic"] - round(mp["predicted_dropper_harmonic"])) < 0.05
+    # not leakage / padding: the exactly periodic record (unpadded, whole spans) gives the same peak
+    assert mp["sigma_over_Fm_exactly_periodic"] == pytest.approx(mp["sigma_over_Fm"], rel=0.01)
     # and the kc of the peak moves with the speed as the contact mode must: f3(kc_peak) = line v / L
     v = speed / 3.6
     assert c2.kc_for_contact_frequency(P, line * v / 55.0) == pytest.approx(mp["predicted_kc_N_per_m"], rel=1e-9)

@@ -63,6 +63,7 @@ from ..geometric_force import (
     geometric_force,
     idealized_presag_profile,
     mechanical_impedance,
+    periodic_profile,
     single_sided_spectrum,
     zero_phase_gain,
 )
@@ -581,6 +582,16 @@ def _converged_from(kcs, y, tol):
     return (float(kcs[i]), i) if i < len(kcs) else (float("nan"), None)
 
 
+def _periodic_cov(x, h, span, section, speed, params, kc, n_spans: int = 16, lowpass_hz=None, order=6):
+    """sigma/Fm of the exact periodic steady state: one span of the section repeated, unpadded FFT."""
+    dx = float(x[1] - x[0])
+    n_per = int(round(span / dx))
+    i0 = int(np.searchsorted(x, section[0] - 1e-9))
+    xp, hp = periodic_profile(h[i0:i0 + n_per], n_spans, dx, closed=False)
+    _, F = study_force(xp, hp, speed, params, kc, pad=False, lowpass_hz=lowpass_hz, order=order)
+    return float(np.std(F) / np.mean(F))
+
+
 def kc_sweep_study(params: PantographParams | None = None, speeds_kmh=(90.0, 320.0), kc_min: float = 2e4,
                    kc_max: float = 5e6, n_kc: int = 240, bands_hz=(20.0, 70.0), order: int = 6,
                    spectra_kc=(150e3, 170e3, 1e6, 1.9e6), profile: str = "catenary", n_spans: int = 25,
@@ -657,12 +668,21 @@ def kc_sweep_study(params: PantographParams | None = None, speeds_kmh=(90.0, 320
                 "predicted_kc_N_per_m": None if j is None else float(cross["kc"][j]),
                 "predicted_f_Hz": None if j is None else float(cross["f_hz"][j]),
                 "predicted_dropper_harmonic": None if j is None else float(cross["dropper_harmonic"][j]),
+                # leakage test: the same kc on an exactly periodic record (whole spans, no padding, no
+                # transient): every line is exact, nothing can leak
+                "sigma_over_Fm_exactly_periodic": _periodic_cov(x, h, span, sec, v, params, float(kcs[i])),
             }
         conv = {}
         for b in bands_hz:
             kcc, ic = _converged_from(kcs, band[b], convergence_tol)
             hi = kcs >= 2.5e6
+            bpk = _local_maxima(band[b], min_ratio=1.05)
             conv[f"{b:g}"] = {
+                "local_maxima": [{"kc_N_per_m": float(kcs[q]), "f3_Hz": float(f3[q]),
+                                  "sigma_over_Fm": float(band[b][q]),
+                                  "dropper_harmonic_f3_d_over_v": float(f3[q] * DROPPER_SPACING / v),
+                                  "filter_gain_at_f3": float(zero_phase_gain([f3[q]], v / dx, b, order)[0])}
+                                 for q in bpk],
                 "kc_converged_N_per_m": kcc,
                 "max_rel_deviation_for_kc_above_2.5MN": (float(np.max(np.abs(band[b][hi] / band[b][-1] - 1)))
                                                          if np.any(hi) else None),
