@@ -272,8 +272,10 @@ def _cmd_catenary(args) -> int:
 
 
 def _cmd_study(args) -> int:
+    import importlib
+
     try:
-        import pantocat.studies as studies
+        studies = importlib.import_module("pantocat.studies")
     except ImportError:
         studies = None
     entry = getattr(studies, "main", None) if studies is not None else None
