@@ -9,7 +9,8 @@ dt = 1 ms, a constant 169 N moving at 320 km/h over the line, stepped through
 ``Catenary.fmu`` by fmpy's ``FMU2Slave`` (set F_contact, doStep, get z_wire,
 v_wire: what an FMI master does each step).
 
-Printed, all measured in the same run:
+Printed, all measured in the same run (each the best of ``--repeat`` runs, default 3:
+this VM's timings vary by up to 25 % from run to run):
 
 * DOFs, steps, wall time, simulated time / wall time;
 * the lower bound: the bare factorized solve plus the right-hand-side products
@@ -99,6 +100,7 @@ def main(argv=None) -> int:
     ap.add_argument("--dt", type=float, default=1e-3)
     ap.add_argument("--speed-kmh", type=float, default=320.0)
     ap.add_argument("--force", type=float, default=169.0)
+    ap.add_argument("--repeat", type=int, default=3, help="runs of each measurement; the best is reported")
     args = ap.parse_args(argv)
 
     from build import build
@@ -112,18 +114,23 @@ def main(argv=None) -> int:
     fmu = build(["Catenary"])["Catenary"]
     # in-process solver (same model, no FMI), for the overhead split
     model = CatenaryModel(reference_description(n_spans=args.spans), element_length=args.element)
-    sim = model.dynamics(args.dt)
-    t0 = time.perf_counter()
-    for n in range(n_steps):
-        p = model.point(x0 + speed * (n + 1) * args.dt)
-        sim.step_point(p, args.force)
-        sim.height_at(p)
-        sim.velocity_at(p)
-    wall_core = time.perf_counter() - t0
+    wall_core = np.inf
+    for _ in range(args.repeat):
+        sim = model.dynamics(args.dt)
+        t0 = time.perf_counter()
+        for n in range(n_steps):
+            p = model.point(x0 + speed * (n + 1) * args.dt)
+            sim.step_point(p, args.force)
+            sim.height_at(p)
+            sim.velocity_at(p)
+        wall_core = min(wall_core, time.perf_counter() - t0)
     z_core = sim.height_at(model.point(x0 + speed * n_steps * args.dt))
 
-    wall_fmu, z_fmu = run_fmu(fmu, args.spans, args.element, args.dt, speed, args.force, x0, n_steps)
-    wall_lb = lower_bound(sim, n_steps)
+    wall_fmu = np.inf
+    for _ in range(args.repeat):
+        w, z_fmu = run_fmu(fmu, args.spans, args.element, args.dt, speed, args.force, x0, n_steps)
+        wall_fmu = min(wall_fmu, w)
+    wall_lb = lower_bound(sim, n_steps, repeat=args.repeat)
 
     sim_time = n_steps * args.dt
     rows = [

@@ -10,15 +10,17 @@ lower bound of that run: the catenary's factorized banded solve plus the
 right-hand-side products of one step, times the number of steps (the
 pantograph's own step is a 2N x 2N matrix product, negligible beside it).
 
-Printed: steps, wall time, simulated / wall time, co-simulation / lower bound.
+Printed: steps, wall time, simulated / wall time, co-simulation / lower bound (each
+timing the best of 3 runs).
 Targets (issue: co-simulation benchmark): >= 2 x real time, <= 1.5 x lower bound.
 """
 
 from __future__ import annotations
 
 import sys
-import time
 from pathlib import Path
+
+import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
@@ -35,17 +37,20 @@ def main(argv=None) -> int:
     from pantocat.cosim import run_scenario
     from pantocat.scenario import load_scenario
 
+    repeat = 3  # the best of 3 runs is reported (this VM's timings vary by up to 25 %)
     sc = load_scenario(path)
     fmus = build()
-    result = run_scenario(sc, fmus=fmus, progress=False)
+    wall = np.inf
+    for _ in range(repeat):
+        result = run_scenario(sc, fmus=fmus, progress=False)
+        wall = min(wall, result.wall_time)
     steps = result.n_steps
-    wall = result.wall_time
 
     cfg = load_description(sc.catenary.config or None)
     desc = cfg.replace(n_spans=sc.catenary.n_spans) if sc.catenary.n_spans else cfg
     model = CatenaryModel(desc, element_length=sc.catenary.element_length)
     sim = model.dynamics(sc.run.dt, scheme=sc.catenary.scheme, alpha=sc.catenary.alpha)
-    wall_lb = lower_bound(sim, steps)
+    wall_lb = lower_bound(sim, steps, repeat=repeat)
     sim_time = steps * sc.run.dt
     evals = int(result.iterations[1:].sum())
 

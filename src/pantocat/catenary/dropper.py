@@ -22,8 +22,9 @@ once per dt) and ``c = (1+alpha) beta dt^2``.  The piecewise-linear
 complementarity problem ``z = max(0, -(T0 + k s))`` is solved by active-set
 (semi-smooth Newton) iteration in dropper space: guess the slack set A, solve
 ``(I - c K_A G_AA) z_A = -(T0_A + k_A s_lin,A)``, update A from the signs, repeat
-until A repeats (finite; typically 1-2 iterations).  Then one update
-``a -= (1+alpha) P_A z_A`` with the stored columns ``P = S^{-1} E``.
+until A repeats (finite; on the reference run always 1 iteration).  Then one local
+update ``a -= (1+alpha) P_A z_A`` with the stored columns ``P = S^{-1} E`` (each kept
+where it exceeds 1e-17 of its peak: it decays exponentially within ~15 nodes).
 The force is thus converged to round-off in every step, and no extra
 factorization or solve is needed.
 """
@@ -32,12 +33,13 @@ from __future__ import annotations
 
 import numpy as np
 import scipy.sparse as sp
-from scipy.linalg import blas
+from scipy.linalg import blas, lapack
 
 from ..errors import SolverError
 from ..integrators import _csr_matvec
 
 _daxpy = blas.daxpy
+_dgesv = lapack.dgesv
 
 
 class TensionOnlyLinks:
@@ -93,7 +95,7 @@ class TensionOnlyLinks:
     def bind(self, integ) -> None:
         """Precompute, for the integrator's current S and dt, everything the step needs.
 
-        ``P = S^{-1} E`` (columns contiguous), ``H = c K G`` with ``G = E^T P`` (the
+        ``P = S^{-1} E`` (each column stored on its support), ``H = c K G`` with ``G = E^T P`` (the
         change of the would-be tensions per unit slack correction), and the sparse map
         ``W`` with ``w_lin = T0 + W . vec(X)`` giving every would-be tension of the
         linear step from the stacked state (q, v, a, a_lin) in one sparse product.
@@ -104,8 +106,16 @@ class TensionOnlyLinks:
         E[self.i_top, cols] += 1.0
         E[self.i_bot, cols] -= 1.0
         P = integ.solve(E) if nd else E
-        self._P = np.asfortranarray(P)
         G = P[self.i_top, :] - P[self.i_bot, :]
+        # S^{-1} e_d decays exponentially away from the dropper (S = M + O(dt^2) K): keep each
+        # column only where it exceeds 1e-17 of its peak, i.e. below double round-off of the
+        # column (about +-15 nodes at dt = 1 ms): the update is local and the columns stay in cache
+        self._P = []
+        for j in range(nd):
+            col = P[:, j]
+            big = np.flatnonzero(np.abs(col) > 1e-17 * np.abs(col).max())
+            lo, hi = int(big[0]), int(big[-1]) + 1
+            self._P.append((lo, hi, col[lo:hi].copy()))
         self._c = c = (1.0 + integ.scheme.alpha) * integ.scheme.beta * integ.dt**2
         self._H = np.asfortranarray(c * self.k[:, None] * G)
         self._Hd = np.diag(self._H).copy()
@@ -156,8 +166,11 @@ class TensionOnlyLinks:
                 w = w_lin - zA[0] * H[:, j]
             else:
                 Mat = np.eye(len(A)) - H[np.ix_(A, A)]
-                zA = np.linalg.solve(Mat, -w_lin[A]).tolist()
+                lu, piv, zA, info = _dgesv(Mat, -w_lin[A], overwrite_a=1, overwrite_b=1)
+                if info != 0:  # pragma: no cover - I - H_AA is an M-matrix-like SPD block
+                    raise SolverError(f"dropper slack system singular (LAPACK dgesv info={info})")
                 w = w_lin - H[:, A] @ zA
+                zA = zA.tolist()
             # complementarity: slack links have z > 0 (and w = -z < 0); taut links have w >= 0
             in_A = set(A)
             new = [j for j, zj in zip(A, zA) if zj > 0.0]
@@ -184,7 +197,8 @@ class TensionOnlyLinks:
             if zj > 0.0:
                 z[j] = zj
                 active.append(j)
-                _daxpy(self._P[:, j], a_lin, a=f * zj)  # a -= (1+alpha) P_j z_j
+                lo, hi, col = self._P[j]
+                _daxpy(col, a_lin[lo:hi], a=f * zj)  # a -= (1+alpha) P_j z_j (in place on the view)
         self.z = z
         self._active = tuple(active)
 

@@ -244,6 +244,7 @@ class FmuSlave:
         self._logger = logger
         self.fmu.instantiate(callbacks=cb, loggingOn=True)
         self._instantiated = True
+        self._doStep = self.fmu._functions["fmi2DoStep"]
 
     # -------------------------------------------------------------------- access
     def has(self, name: str) -> bool:
@@ -283,6 +284,18 @@ class FmuSlave:
     def get_real(self, names) -> list[float]:
         return self.fmu.getReal(self.vr(names))
 
+    def real_port(self, names) -> "RealPort":
+        """Preallocated fmi2SetReal/fmi2GetReal access to ``names`` (the per-step path)."""
+        return RealPort(self, self.vr(names))
+
+    def do_step(self, t: float, dt: float) -> None:
+        """fmi2DoStep through fmpy's loaded function (status checked here)."""
+        status = self._doStep(self.fmu.component, t, dt, 1)
+        if status > 1:
+            from fmpy.fmi1 import FMICallException
+
+            raise FMICallException(function="fmi2DoStep", status=status)
+
     def errors_since(self, n_messages: int) -> list[str]:
         return [m for m in self.messages[n_messages:] if m.startswith(("[ERROR]", "[FATAL]", "[DISCARD]"))]
 
@@ -303,6 +316,42 @@ class FmuSlave:
 
 
 # ----------------------------------------------------------------------------- rigid wire
+class RealPort:
+    """Set/get a fixed list of Real variables with preallocated ctypes buffers.
+
+    The same FMI calls as fmpy's ``FMU2Slave.setReal``/``getReal`` (its loaded
+    functions, status checked), without rebuilding the argument arrays every step.
+    """
+
+    def __init__(self, slave: FmuSlave, vrs: list[int]):
+        from fmpy.fmi2 import fmi2Real, fmi2ValueReference
+
+        self.n = len(vrs)
+        self._vr = (fmi2ValueReference * self.n)(*vrs)
+        self._buf = (fmi2Real * self.n)()
+        self._set = slave.fmu._functions["fmi2SetReal"]
+        self._get = slave.fmu._functions["fmi2GetReal"]
+        self._component = slave.fmu.component
+
+    def set(self, *values: float) -> None:
+        buf = self._buf
+        for i, v in enumerate(values):
+            buf[i] = v
+        status = self._set(self._component, self._vr, self.n, buf)
+        if status > 1:
+            from fmpy.fmi1 import FMICallException
+
+            raise FMICallException(function="fmi2SetReal", status=status)
+
+    def get(self) -> list[float]:
+        status = self._get(self._component, self._vr, self.n, self._buf)
+        if status > 1:
+            from fmpy.fmi1 import FMICallException
+
+            raise FMICallException(function="fmi2GetReal", status=status)
+        return self._buf[:]
+
+
 class RigidWire:
     """In-process stand-in for Catenary.fmu: a rigid wire at the static contact-wire height.
 
@@ -490,6 +539,8 @@ class Cosimulation:
             self._pv = cat.names("probe_v")[:self.probe_x.size]
             self._cat_out = cat.vr(["z_wire", "v_wire", "x_contact", "uplift_max"] + self._pz + self._pv)
             self._cat_in = cat.vr(["F_contact"])
+            self._cat_out_port = cat.real_port(["z_wire", "v_wire", "x_contact", "uplift_max"] + self._pz + self._pv)
+            self._cat_in_port = cat.real_port(["F_contact"])
             n0 = len(cat.messages)
             cat.fmu.setupExperiment(startTime=self.t0, stopTime=self.t_end)
             cat.set(values)
@@ -510,6 +561,8 @@ class Cosimulation:
                              f"{pan.path.name} has only the zero-order hold (use input_hold = 'zoh')")
         self._pan_out = pan.vr(["F_contact", "z_head", "v_head"])
         self._pan_in = pan.vr(["z_wire", "v_wire"])
+        self._pan_out_port = pan.real_port(["F_contact", "z_head", "v_head"])
+        self._pan_in_port = pan.real_port(["z_wire", "v_wire"])
         n0 = len(pan.messages)
         pan.fmu.setupExperiment(startTime=self.t0, stopTime=self.t_end)
         pan.set(pvals)
@@ -541,21 +594,21 @@ class Cosimulation:
             n = int(round((t - self.t0) / self.dt)) + 1
             x, z, v = (a[n] for a in self._rigid)
             return [float(z), float(v), float(x), 0.0]
-        self.cat.fmu.setReal(self._cat_in, [F])
+        self._cat_in_port.set(F)
         self._do_step(self.cat, t)
-        return self.cat.fmu.getReal(self._cat_out)
+        return self._cat_out_port.get()
 
     def _pan_step(self, t: float, zw: float, vw: float) -> list[float]:
-        self.pan.fmu.setReal(self._pan_in, [zw, vw])
+        self._pan_in_port.set(zw, vw)
         self._do_step(self.pan, t)
-        return self.pan.fmu.getReal(self._pan_out)
+        return self._pan_out_port.get()
 
     def _do_step(self, slave: FmuSlave, t: float) -> None:
         from fmpy.fmi1 import FMICallException
 
         n0 = len(slave.messages)
         try:
-            slave.fmu.doStep(currentCommunicationPoint=t, communicationStepSize=self.dt)
+            slave.do_step(t, self.dt)
         except FMICallException as exc:
             label = _LABELS[exc.status] if 0 <= exc.status < len(_LABELS) else str(exc.status)
             raise CosimError(f"{slave.name}: fmi2DoStep at t = {t:.6g} s returned {label}",

@@ -398,8 +398,14 @@ class PantocatSlave(Fmi2Slave):
         def getter(name=name):
             return self.v[name]
 
-        def setter(value, name=name):
-            self._set_value(name, value)
+        if causality == Fmi2Causality.input:
+            values = self.v
+
+            def setter(value, name=name, conv=pytype):  # per-step path: convert and store
+                values[name] = conv(value)  # a failed conversion is logged by _set
+        else:
+            def setter(value, name=name):
+                self._set_value(name, value)
 
         var = cls(
             name,
@@ -675,14 +681,15 @@ class PantocatSlave(Fmi2Slave):
 
     def _get(self, vrs, cls, conv, getter_name):
         out = []
+        last = self._last
         for vr in vrs:
             try:
                 var = self.vars[vr]
-                if not isinstance(var, cls):
+                if var.__class__ is not cls and not isinstance(var, cls):
                     raise TypeError(f"variable {var.name} (valueReference {vr}) is not "
                                     f"of type {cls.__name__}")
                 value = conv(var.getter())
-                self._last[vr] = value
+                last[vr] = value
             except Exception as exc:  # noqa: BLE001
                 self.log(f"{self.instance_name}: {getter_name}({vr}) failed: {_describe(exc)}; "
                          "returning the last good value", Fmi2Status.error)

@@ -49,6 +49,8 @@ from __future__ import annotations
 
 import math
 
+import numpy as np
+
 from pythonfmu.default_experiment import DefaultExperiment
 
 from .base import PantocatSlave
@@ -137,10 +139,15 @@ class Catenary(PantocatSlave):
         red = self.model.support_cw_red[self.model.analysis_supports()]
         self._uplift_idx = red[red >= 0]  # reduced z DOFs of the analysed supports
         self._probes = [self.model.point(self.v[n]) for n in self.names("probe_x")]
-        # probe outputs are evaluated when a master reads them (not every step)
-        for i, p in enumerate(self._probes, start=1):
-            self.vars[self._meta[f"probe_z[{i}]"]["vr"]].getter = lambda p=p: self.sim.height_at(p)
-            self.vars[self._meta[f"probe_v[{i}]"]["vr"]].getter = lambda p=p: self.sim.velocity_at(p)
+        # probe outputs are evaluated when a master first reads one of them after a step,
+        # all together (one small product), and cached until the next step
+        self._probe_idx = np.array([list(p.idx) + [0] * (4 - len(p.idx)) for p in self._probes], dtype=np.intp)
+        self._probe_N = np.array([list(p.N) + [0.0] * (4 - len(p.N)) for p in self._probes])
+        self._probe_z0 = np.array([p.z_static for p in self._probes])
+        self._probe_cache = None
+        for i in range(len(self._probes)):
+            self.vars[self._meta[f"probe_z[{i + 1}]"]["vr"]].getter = lambda i=i: self._probe_values()[0][i]
+            self.vars[self._meta[f"probe_v[{i + 1}]"]["vr"]].getter = lambda i=i: self._probe_values()[1][i]
         self.v["uplift_max"] = 0.0
         self._lo, self._hi = lo, hi
         self._publish(x0)
@@ -166,11 +173,21 @@ class Catenary(PantocatSlave):
         self._publish(x, point)
 
     # ---------------------------------------------------------------- helpers
+    def _probe_values(self):
+        """Heights and velocities at the probes for the current state (cached per step)."""
+        if self._probe_cache is None:
+            integ = self.sim.integ
+            z = self._probe_z0 + np.einsum("ij,ij->i", self._probe_N, integ.q[self._probe_idx])
+            v = np.einsum("ij,ij->i", self._probe_N, integ.v[self._probe_idx])
+            self._probe_cache = (z.tolist(), v.tolist())
+        return self._probe_cache
+
     def _publish(self, x, point=None):
         sim = self.sim
         if point is None:
             point = self.model.point(x)
         v = self.v
+        self._probe_cache = None
         v["x_contact"] = float(x)
         v["z_wire"] = sim.height_at(point)
         v["v_wire"] = sim.velocity_at(point)
@@ -181,3 +198,4 @@ class Catenary(PantocatSlave):
 
     def _restore_extra(self, d):
         self.sim.set_state(d["sim"])
+        self._probe_cache = None
