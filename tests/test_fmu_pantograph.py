@@ -135,3 +135,30 @@ def test_bad_parameter_is_error_status_with_message_no_crash(fmu, name, value, e
     assert r["statuses"]["doStep[0]"] == 2 and r["statuses"]["doStep[1]"] == 2
     assert r["statuses"]["terminate"] == 0 and r["statuses"]["freeInstance"] == 0
     assert any(line.startswith("[ERROR]") and expect in line for line in r["log"]), r["log"]
+
+
+@pytest.mark.fmu
+def test_second_fmu_after_the_first_fmus_folder_was_deleted(built_fmus):
+    """fmpy.simulate_fmu deletes its extraction folder; the other FMU must still load.
+
+    Both FMUs bundle `pantocat`; the first one imported in the process wins (shared
+    sys.modules).  When its folder is gone, the second FMU imports its own copy.
+    Fresh interpreter, so no `pantocat` from the source tree is imported before.
+    """
+    import subprocess
+    import sys
+
+    code = (
+        "import sys\n"
+        "from fmpy import simulate_fmu\n"
+        f"r = simulate_fmu({str(built_fmus['Catenary'])!r}, stop_time=0.01, step_size=1e-3,"
+        " start_values={'element_length': 1.0}, output=['z_wire'])\n"
+        f"p = simulate_fmu({str(built_fmus['Pantograph'])!r}, stop_time=0.01, step_size=1e-3,"
+        " output=['F_contact'])\n"
+        "print('F', p['F_contact'][-1])\n"
+        "import os; sys.stdout.flush(); os._exit(0)\n"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300,
+                         cwd="/", env={k: v for k, v in __import__("os").environ.items() if k != "PYTHONPATH"})
+    assert out.returncode == 0, out.stderr[-2000:]
+    assert "F 169.0" in out.stdout
