@@ -62,6 +62,7 @@ from pathlib import Path
 from typing import Any
 
 from .errors import Problems, ValidationError
+from .tomlio import read_toml, to_toml
 
 __all__ = [
     "Scenario",
@@ -525,15 +526,8 @@ def load_scenario(path: str | Path) -> Scenario:
         Missing/unreadable file, invalid TOML, or any bad key (all listed at once).
     """
     path = Path(path)
-    if not path.is_file():
-        raise ValidationError([f"scenario: file not found: {str(path)!r}"], str(path))
-    try:
-        data = tomllib.loads(path.read_text(encoding="utf-8"))
-    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
-        raise ValidationError([f"not valid TOML: {exc}"], str(path)) from None
-    return parse_scenario(data, source=str(path), base_dir=path.resolve().parent)
+    return parse_scenario(read_toml(path, "scenario"), source=str(path), base_dir=path.resolve().parent)
 
 
-# ----------------------------------------------------------------------------- TOML out
-# one TOML writer for the project (tomllib only reads): pantocat.catenary.description.to_toml
-from .catenary.description import to_toml as dump_toml  # noqa: E402
+#: one TOML writer for the project (tomllib only reads)
+dump_toml = to_toml

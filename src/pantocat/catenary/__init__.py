@@ -7,8 +7,8 @@ from .description import (
     reference_data,
     reference_description,
     single_wire_description,
-    to_toml,
 )
+from ..tomlio import to_toml
 from .model import CatenaryDynamics, CatenaryModel, Point
 
 __all__ = [

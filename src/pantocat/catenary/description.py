@@ -65,6 +65,7 @@ from pathlib import Path
 from typing import Any
 
 from ..errors import Problems, ValidationError
+from ..tomlio import read_toml
 
 END_TYPES = ("pinned", "clamped", "free", "absorbing")
 ROLES = ("contact", "messenger")
@@ -385,14 +386,7 @@ def load_description(path: str | Path | None = None) -> CatenaryDescription:
     """
     if path is None or str(path).strip() == "":
         return reference_description()
-    path = Path(path)
-    if not path.is_file():
-        raise ValidationError([f"config: file not found: {str(path)!r}"], str(path))
-    try:
-        data = tomllib.loads(path.read_text(encoding="utf-8"))
-    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
-        raise ValidationError([f"not valid TOML: {exc}"], str(path)) from None
-    return parse_description(data, source=str(path))
+    return parse_description(read_toml(path, "config"), source=str(path))
 
 
 def reference_data() -> dict:
@@ -434,38 +428,3 @@ def single_wire_description(
         "damping": {"alpha": float(rayleigh_alpha), "beta": float(rayleigh_beta)},
     }
     return parse_description(data, source="single wire")
-
-
-def _toml_value(v: Any) -> str:
-    if isinstance(v, bool):
-        return "true" if v else "false"
-    if isinstance(v, int):
-        return str(v)
-    if isinstance(v, float):
-        return repr(v) if math.isfinite(v) else ("nan" if math.isnan(v) else ("inf" if v > 0 else "-inf"))
-    if isinstance(v, str):
-        return '"' + v.replace("\\", "\\\\").replace('"', '\\"').replace("\n", "\\n") + '"'
-    if isinstance(v, (list, tuple)):
-        return "[" + ", ".join(_toml_value(x) for x in v) + "]"
-    raise TypeError(f"cannot write {type(v).__name__} to TOML")
-
-
-def to_toml(data: dict) -> str:
-    """Write description-like data (as from :func:`reference_data`) back to TOML text.
-
-    Enough for this project's files: scalars, lists, tables and arrays of tables
-    (tomllib only reads).  ``tomllib.loads(to_toml(d)) == d``.
-    """
-    lines = []
-    for k, v in data.items():
-        if not isinstance(v, dict) and not (isinstance(v, list) and v and all(isinstance(x, dict) for x in v)):
-            lines.append(f"{k} = {_toml_value(v)}")
-    for k, v in data.items():
-        if isinstance(v, dict):
-            lines.append(f"\n[{k}]")
-            lines.extend(f"{kk} = {_toml_value(vv)}" for kk, vv in v.items())
-        elif isinstance(v, list) and v and all(isinstance(x, dict) for x in v):
-            for item in v:
-                lines.append(f"\n[[{k}]]")
-                lines.extend(f"{kk} = {_toml_value(vv)}" for kk, vv in item.items())
-    return "\n".join(lines) + "\n"

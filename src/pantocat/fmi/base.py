@@ -110,7 +110,7 @@ import numpy as np
 
 from pythonfmu import Fmi2Slave
 from pythonfmu.enums import Fmi2Causality, Fmi2Initial, Fmi2Status, Fmi2Variability
-from pythonfmu.variables import Boolean, Integer, Real, ScalarVariable, String
+from pythonfmu.variables import Boolean, Integer, Real, String
 
 from .. import __version__ as PANTOCAT_VERSION
 from . import package_source_hash

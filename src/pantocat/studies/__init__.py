@@ -33,12 +33,12 @@ import json
 import math
 import sys
 import time
-import tomllib
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
+from ..tomlio import read_toml
 from ..errors import Problems, ValidationError
 from ..pantograph import PantographParams
 
@@ -275,13 +275,7 @@ def parse_study(data: dict, source: str = "study") -> tuple[str, dict, str]:
 def load_study(path) -> tuple[str, dict, str]:
     """Read and validate a study TOML file (see :func:`parse_study`)."""
     path = Path(path)
-    try:
-        data = tomllib.loads(path.read_text(encoding="utf-8"))
-    except FileNotFoundError:
-        raise ValidationError([f"file: not found: {path}"], str(path)) from None
-    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
-        raise ValidationError([f"file: not valid TOML: {exc}"], str(path)) from None
-    return parse_study(data, source=str(path))
+    return parse_study(read_toml(path, "file"), source=str(path))
 
 
 def _jsonable(o):

@@ -217,7 +217,7 @@ def contact_mode(params: PantographParams, kc: float) -> tuple[float, float]:
     (``M, D, K + kc e_N e_N^T``) with the largest imaginary part.
     """
     n = params.n
-    M, Dm, K = mass_matrix(params), damping_matrix(params), stiffness_matrix(params, kc)
+    Dm, K = damping_matrix(params), stiffness_matrix(params, kc)
     Minv = np.diag(1.0 / params.m)
     A = np.block([[np.zeros((n, n)), np.eye(n)], [-Minv @ K, -Minv @ Dm]])
     lam = np.linalg.eigvals(A)
