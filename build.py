@@ -80,20 +80,14 @@ globals()["_instantiating_bundle"] = ("{bundle_hash}", "{version}")
 
 # A pantocat imported before, from a folder that no longer exists (an FMU extracted by
 # the host and deleted after its run, as fmpy.simulate_fmu does), cannot load the
-# modules it has not loaded yet: drop it and import this FMU's bundled copy.  Where the
-# earlier folder still exists, this FMU's copy is added as a fallback search path.
+# modules it has not loaded yet: drop it, so this FMU imports its bundled copy.
 import os as _os
 import sys as _sys
 
-_own = _os.path.join(_os.path.dirname(_os.path.abspath(__file__)), "pantocat")
 _pkg = _sys.modules.get("pantocat")
-if _pkg is not None:
-    _paths = list(getattr(_pkg, "__path__", []))
-    if not any(_os.path.isdir(_p) for _p in _paths):
-        for _k in [_k for _k in _sys.modules if _k == "pantocat" or _k.startswith("pantocat.")]:
-            del _sys.modules[_k]
-    elif _os.path.isdir(_own) and _own not in _paths:
-        _pkg.__path__.append(_own)
+if _pkg is not None and not any(_os.path.isdir(_p) for _p in getattr(_pkg, "__path__", [])):
+    for _k in [_k for _k in _sys.modules if _k == "pantocat" or _k.startswith("pantocat.")]:
+        del _sys.modules[_k]
 
 from {module} import {cls} as _Adapter
 

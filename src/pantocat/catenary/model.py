@@ -15,7 +15,7 @@ from __future__ import annotations
 
 import bisect
 import math
-from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 import scipy.sparse as sp
@@ -34,8 +34,7 @@ GRAVITY = 9.81  # m/s^2
 CW, MW = 0, 1  # wire indices
 
 
-@dataclass(frozen=True)
-class Point:
+class Point(NamedTuple):
     """A position on the contact wire, prepared for fast evaluation.
 
     ``idx``: reduced DOF indices of the free ones of (z1, theta1, z2, theta2) of the
@@ -247,7 +246,10 @@ class CatenaryModel:
             axis=1,
         )
         self.support_cw_red = self.red[mesh.dof(self.support_nodes, CW, 0)]
-        self._cw_idx_list = self._cw_idx.tolist()
+        self._cw_free = []  # per element: (free reduced indices, positions kept or None)
+        for row in self._cw_idx.tolist():
+            keep = tuple(k for k in range(4) if row[k] >= 0)
+            self._cw_free.append((tuple(row[k] for k in keep), None if len(keep) == 4 else keep))
         self._cw_static_list = self._cw_static.tolist()
 
     # ------------------------------------------------------------------------------ assembly
@@ -316,9 +318,10 @@ class CatenaryModel:
         N = (1 - 3 * xi2 + 2 * xi3, le * (xi - 2 * xi2 + xi3), 3 * xi2 - 2 * xi3, le * (xi3 - xi2))
         zs = self._cw_static_list[j]
         z_static = N[0] * zs[0] + N[1] * zs[1] + N[2] * zs[2] + N[3] * zs[3]
-        idx = self._cw_idx_list[j]
-        keep = [k for k in range(4) if idx[k] >= 0]
-        return Point(float(x), tuple(idx[k] for k in keep), tuple(N[k] for k in keep), z_static)
+        idx, keep = self._cw_free[j]
+        if keep is None:  # all four DOFs free (every element but those at fixed ends)
+            return Point(float(x), idx, N, z_static)
+        return Point(float(x), idx, tuple(N[k] for k in keep), z_static)
 
     def static_height(self, x) -> np.ndarray:
         """Static contact-wire height at x (array)."""
