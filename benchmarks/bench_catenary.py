@@ -68,7 +68,7 @@ def run_fmu(fmu_path: Path, spans: int, element: float, dt: float, speed: float,
                     instanceName="catenary")
     cfg = ROOT / "benchmarks" / f"_bench_{spans}spans.toml"
     from pantocat.catenary import reference_data
-    from pantocat.catenary.description import to_toml
+    from pantocat.tomlio import to_toml
 
     data = reference_data()
     data["layout"]["n_spans"] = spans
