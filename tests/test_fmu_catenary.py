@@ -263,3 +263,22 @@ def test_default_probes_outside_a_short_line_are_explained(fmu, tmp_path):
                      n_steps=1)
     assert r["returncode"] == 0 and r["statuses"]["doStep[0]"] == 2
     assert any("probe_x[1]" in line and "set the probes" in line for line in r["log"]), r["log"]
+
+
+def test_uplift_max_over_a_chosen_section(fmu, model):
+    """section_start/section_end select the supports whose uplift uplift_max tracks."""
+    n = 250
+    sup = model.analysis_supports(105.0, 115.0)  # the single support at 110 m
+    assert list(model.support_x[sup]) == [110.0]
+    sim = model.dynamics(H)
+    up = 0.0
+    for i in range(n):
+        sim.step([X0 + SPEED * (i + 1) * H], [force(i)])
+        up = max(up, float(sim.support_uplift()[sup].max()))
+    with FmpyInstance(fmu, start_values={**START, "section_start": 105.0, "section_end": 115.0}) as inst:
+        for i in range(n):
+            inst.set(F_contact=force(i))
+            assert inst.step(H) == 0
+        got = inst.get("uplift_max")[0]
+    assert up > 1e-4  # the pantograph passed the support
+    assert got == pytest.approx(up, rel=1e-12, abs=1e-15)

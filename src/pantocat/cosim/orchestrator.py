@@ -541,6 +541,9 @@ class Cosimulation:
             self._cat_in = cat.vr(["F_contact"])
             self._cat_out_port = cat.real_port(["z_wire", "v_wire", "x_contact", "uplift_max"] + self._pz + self._pv)
             self._cat_in_port = cat.real_port(["F_contact"])
+            if cat.has("section_start") and cat.has("section_end"):  # uplift_max over the analysis section
+                values.setdefault("section_start", float(sc.analysis.x_start))
+                values.setdefault("section_end", float(sc.analysis.x_end))
             n0 = len(cat.messages)
             cat.fmu.setupExperiment(startTime=self.t0, stopTime=self.t_end)
             cat.set(values)

@@ -27,6 +27,10 @@ name                 causality  unit   meaning
 ``probe_v[1..4]``    output     m/s    contact-wire velocity at each probe
 ``uplift_max``       output     m      largest dynamic uplift so far at any support of
                                        the analysed section
+``section_start``,   parameter  m      the analysed section for ``uplift_max`` (supports
+``section_end``                        with section_start <= x <= section_end); negative
+                                       (default) = automatic: the central spans, two
+                                       spans away from both ends
 ===================  =========  =====  ===============================================
 
 Life cycle: the description is loaded and the FE model built (mesh, matrices,
@@ -91,6 +95,10 @@ class Catenary(PantocatSlave):
                    description="HHT-alpha (numerical damping), in [-1/3, 0]")
         self.param("element_length", 0.25, unit="m", check=_element_length_ok,
                    description="target finite-element length")
+        self.param("section_start", -1.0, unit="m",
+                   description="analysed section start for uplift_max (negative: automatic)")
+        self.param("section_end", -1.0, unit="m",
+                   description="analysed section end for uplift_max (negative: automatic)")
         self.param_array("probe_x", DEFAULT_PROBES, unit="m",
                          description="contact-wire monitoring probe position")
         self.input("F_contact", 0.0, unit="N", description="upward contact force at x_contact")
@@ -136,7 +144,9 @@ class Catenary(PantocatSlave):
                       "use a longer catenary)")
         p.raise_if_any()
         self.sim = self.model.dynamics(NOMINAL_DT, scheme=self.v["scheme"], alpha=self.v["alpha"])
-        red = self.model.support_cw_red[self.model.analysis_supports()]
+        xs, xe = self.v["section_start"], self.v["section_end"]
+        sel = self.model.analysis_supports(None if xs < 0 else xs, None if xe < 0 else xe)
+        red = self.model.support_cw_red[sel]
         self._uplift_idx = red[red >= 0]  # reduced z DOFs of the analysed supports
         self._probes = [self.model.point(self.v[n]) for n in self.names("probe_x")]
         # probe outputs are evaluated when a master first reads one of them after a step,
