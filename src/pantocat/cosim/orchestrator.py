@@ -22,8 +22,9 @@ Consistent initialization
 
 Time stepping at fixed ``dt``; communication points ``t_n = t0 + n dt`` (never
 a running sum).  The catenary applies ``F_contact`` at ``x(t_{n+1})``; the
-pantograph holds the wire input over the step (zero-order hold of the value
-given, :class:`pantocat.pantograph.PantographModel`).
+pantograph holds the wire input over the step (``input_hold = "zoh"``, the
+default) or ramps it linearly from the previous value (``"linear"``), see
+:class:`pantocat.pantograph.PantographModel`.
 
 * ``gauss-seidel`` (default): catenary steps first with the last contact
   force ``F_n``; the fresh wire state ``z_w(t_{n+1})``, ``v_w(t_{n+1})`` is
