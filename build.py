@@ -6,6 +6,7 @@ Usage::
     python build.py Catenary        # one
     python build.py --force         # rebuild even if up to date
     python build.py --dest DIR      # elsewhere than fmus/
+    python build.py Pantograph --pantograph chain.toml   # another N-mass chain (m, k, d, F0)
 
 From Python::
 
@@ -18,7 +19,7 @@ Each FMU holds
 * ``resources/pantocat/`` -- the whole ``src/pantocat`` package, so a host needs
   only Python with numpy and scipy (pythonfmu puts ``resources/`` first on
   ``sys.path``);
-* ``resources/pantocat_<name>_entry.py`` -- a tiny generated entry module that
+* ``resources/pantocat_<name>[_<variant>]_entry.py`` -- a tiny generated entry module that
   imports the adapter class and subclasses it with ``bundle_hash`` /
   ``bundle_version``; at instantiation :class:`pantocat.fmi.base.PantocatSlave`
   hashes the pantocat package actually imported and logs a warning (same
@@ -95,7 +96,7 @@ from {module} import {cls} as _Adapter
 class {name}(_Adapter):
     bundle_hash = "{bundle_hash}"
     bundle_version = "{version}"
-'''
+{class_attrs}'''
 
 
 def _source_hash_func():
@@ -143,12 +144,14 @@ def read_build_info(fmu: Path) -> dict | None:
 
 def build_fmu(name: str, module: str, cls: str, dest: str | Path = DEFAULT_DEST, *,
               extra_files=(), package_dir: str | Path = SRC, force: bool = False,
-              quiet: bool = True) -> Path:
+              quiet: bool = True, class_attrs: dict | None = None) -> Path:
     """Build one FMU ``dest/<name>.fmu`` whose slave is ``module.cls``.
 
     ``extra_files`` (files or folders) are bundled next to the entry module in
-    ``resources/`` (the tests use it for a toy slave).  Skips the build if the
-    existing FMU carries the same fingerprint, unless ``force``.
+    ``resources/`` (the tests use it for a toy slave).  ``class_attrs`` become class
+    attributes of the generated entry class (plain Python literals; e.g. the
+    Pantograph's ``defaults``).  Skips the build if the existing FMU carries the same
+    fingerprint, unless ``force``.
     """
     dest = Path(dest)
     dest.mkdir(parents=True, exist_ok=True)
@@ -157,9 +160,14 @@ def build_fmu(name: str, module: str, cls: str, dest: str | Path = DEFAULT_DEST,
 
     bundle_hash = _source_hash_func()(package_dir)
     version = _package_version(package_dir)
-    entry_name = f"pantocat_{name.lower()}_entry"
+    # pythonfmu imports an entry module once per process: a variant (other class_attrs,
+    # e.g. another pantograph chain) needs its own module name, or a host that loads both
+    # variants would run the first one's class for the second
+    variant = "" if not class_attrs else "_" + hashlib.sha256(repr(sorted(class_attrs.items())).encode()).hexdigest()[:10]
+    entry_name = f"pantocat_{name.lower()}{variant}_entry"
+    attrs = "".join(f"    {k} = {v!r}\n" for k, v in (class_attrs or {}).items())
     entry_src = ENTRY_TEMPLATE.format(name=name, module=module, cls=cls,
-                                      bundle_hash=bundle_hash, version=version)
+                                      bundle_hash=bundle_hash, version=version, class_attrs=attrs)
     pfmu = _pythonfmu_version()
     fingerprint = hashlib.sha256("\0".join([
         bundle_hash, entry_src, pfmu, Path(__file__).read_text(), _file_hash(extra_files),
@@ -200,7 +208,10 @@ def build_fmu(name: str, module: str, cls: str, dest: str | Path = DEFAULT_DEST,
             [sys.executable, "-c", code, str(entry), str(out), *map(str, project)],
             cwd=stage, env=env, capture_output=True, text=True)
         if proc.returncode != 0 or not out.exists():
-            raise RuntimeError(f"building {name}.fmu failed:\n{proc.stdout}\n{proc.stderr}")
+            err = proc.stderr
+            if "ValidationError:" in err:  # bad built-in data: the message, not the builder's stack
+                err = err[err.index("ValidationError:"):]
+            raise RuntimeError(f"building {name}.fmu failed:\n{proc.stdout}\n{err}")
         if not quiet and proc.stdout.strip():
             print(proc.stdout.strip())
         # atomic replace: a concurrent reader never sees a half-written FMU
@@ -210,8 +221,43 @@ def build_fmu(name: str, module: str, cls: str, dest: str | Path = DEFAULT_DEST,
     return target
 
 
-def build(names=None, force: bool = False, dest: str | Path = DEFAULT_DEST) -> dict[str, Path]:
-    """Build the named FMUs (default: all of :data:`FMUS`); return ``{name: path}``."""
+PANTOGRAPH_KEYS = ("m", "k", "d", "F0")
+
+
+def read_pantograph(path: str | Path) -> dict:
+    """Chain data for Pantograph.fmu from a TOML file: lists ``m``, ``k``, ``d`` (one value
+    per mass, frame first, head last) and ``F0``; the same keys as a scenario's
+    ``[pantograph]`` table (``kc``, ``dc``, ``input_hold`` stay FMU parameters and are ignored).
+    """
+    import tomllib
+
+    path = Path(path)
+    try:
+        data = tomllib.loads(path.read_text(encoding="utf-8"))
+    except (OSError, tomllib.TOMLDecodeError) as exc:
+        raise ValueError(f"pantograph file {str(path)!r}: {exc}") from None
+    data = data.get("pantograph", data)
+    problems = [f"{k}: missing" for k in PANTOGRAPH_KEYS if k not in data]
+    problems += [f"{k}: unknown key (allowed: m, k, d, F0, kc, dc, input_hold)"
+                 for k in data if k not in PANTOGRAPH_KEYS + ("kc", "dc", "input_hold")]
+    if problems:
+        raise ValueError(f"pantograph file {str(path)!r}: " + "; ".join(problems))
+    try:
+        return {"m": [float(x) for x in data["m"]], "k": [float(x) for x in data["k"]],
+                "d": [float(x) for x in data["d"]], "F0": float(data["F0"])}
+    except (TypeError, ValueError) as exc:
+        raise ValueError(f"pantograph file {str(path)!r}: m, k, d must be lists of numbers and "
+                         f"F0 a number ({exc})") from None
+
+
+def build(names=None, force: bool = False, dest: str | Path = DEFAULT_DEST,
+          pantograph: dict | None = None) -> dict[str, Path]:
+    """Build the named FMUs (default: all of :data:`FMUS`); return ``{name: path}``.
+
+    ``pantograph``: chain data (``m``, ``k``, ``d`` lists, ``F0``; see
+    :func:`read_pantograph`) built into Pantograph.fmu as its masses and start values,
+    any N; default thesis Table 2.1 (N = 3).
+    """
     if names is None:
         names = list(FMUS)
     elif isinstance(names, str):
@@ -219,7 +265,8 @@ def build(names=None, force: bool = False, dest: str | Path = DEFAULT_DEST) -> d
     unknown = [n for n in names if n not in FMUS]
     if unknown:
         raise ValueError(f"unknown FMU(s) {unknown}; choose from {sorted(FMUS)}")
-    return {n: build_fmu(n, *FMUS[n], dest=dest, force=force) for n in names}
+    attrs = {"Pantograph": {"defaults": pantograph}} if pantograph is not None else {}
+    return {n: build_fmu(n, *FMUS[n], dest=dest, force=force, class_attrs=attrs.get(n)) for n in names}
 
 
 def main(argv=None) -> int:
@@ -227,9 +274,13 @@ def main(argv=None) -> int:
     ap.add_argument("names", nargs="*", help=f"FMUs to build (default: all of {list(FMUS)})")
     ap.add_argument("--force", action="store_true", help="rebuild even if up to date")
     ap.add_argument("--dest", default=str(DEFAULT_DEST), help="output folder (default fmus/)")
+    ap.add_argument("--pantograph", metavar="FILE",
+                    help="TOML with the chain (m, k, d lists, F0) to build into Pantograph.fmu (any N; "
+                         "default thesis Table 2.1)")
     args = ap.parse_args(argv)
     try:
-        paths = build(args.names or None, force=args.force, dest=args.dest)
+        chain = read_pantograph(args.pantograph) if args.pantograph else None
+        paths = build(args.names or None, force=args.force, dest=args.dest, pantograph=chain)
     except (ValueError, RuntimeError) as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 1

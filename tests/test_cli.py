@@ -131,3 +131,21 @@ def test_catenary_static_report_command(tmp_path, capsys):
     assert (tmp_path / "static.png").stat().st_size > 10_000
     assert main(["catenary", str(tmp_path / "missing.toml")]) == 2
     assert "config: file not found" in capsys.readouterr().err
+
+
+@pytest.mark.fmu
+def test_run_with_a_two_mass_pantograph_builds_its_own_fmu(tmp_path, built_fmus, capsys):
+    """A scenario with N != 3 masses gets a Pantograph.fmu of that N; the run balances F0."""
+    scen = write(tmp_path, SHORT.replace("[output]\nplots = true", "[output]\nplots = false") + """
+[pantograph]
+m = [30.0, 6.0]
+k = [160.0, 7000.0]
+d = [100.0, 45.0]
+F0 = 150.0
+""")
+    fmu_dir = tmp_path / "fmus"
+    code = cli.main(["run", str(scen), "--out", str(tmp_path / "out"), "--no-progress", "--fmu-dir", str(fmu_dir)])
+    assert code == 0, capsys.readouterr().err
+    assert (fmu_dir / "pantograph_2_masses" / "Pantograph.fmu").is_file()
+    st = json.loads((tmp_path / "out" / "summary.json").read_text())["statistics"]
+    assert 100.0 < st["Fm"] < 150.0  # F0 less the roof spring's share (k1 x mean frame rise)

@@ -162,3 +162,38 @@ def test_second_fmu_after_the_first_fmus_folder_was_deleted(built_fmus):
                          cwd="/", env={k: v for k, v in __import__("os").environ.items() if k != "PYTHONPATH"})
     assert out.returncode == 0, out.stderr[-2000:]
     assert "F 169.0" in out.stdout
+
+
+@pytest.mark.fmu
+def test_two_mass_chain_built_into_the_fmu(tmp_path):
+    """build.py --pantograph: any N; the FMU equals the in-process N-mass model."""
+    import build as build_script
+    from fmpy.validation import validate_fmu
+
+    chain = {"m": [30.0, 6.0], "k": [160.0, 7000.0], "d": [100.0, 45.0], "F0": 150.0}
+    toml = tmp_path / "two.toml"
+    toml.write_text("[pantograph]\nm = [30.0, 6.0]\nk = [160.0, 7000.0]\nd = [100.0, 45.0]\nF0 = 150.0\n"
+                    "kc = 50000.0\n")
+    assert build_script.read_pantograph(toml) == chain
+    fmu = build_script.build(["Pantograph"], dest=tmp_path / "fmus",
+                             pantograph=build_script.read_pantograph(toml))["Pantograph"]
+    assert validate_fmu(str(fmu)) == []
+    model = PantographModel(PantographParams(**chain))
+    model.initialize(0.01)
+    with FmpyInstance(fmu, init_inputs={"z_wire": 0.01}) as inst:
+        assert set(inst.vars) >= {"m1", "m2", "k2", "d2"} and "m3" not in inst.vars
+        assert inst.get("F_contact")[0] == pytest.approx(150.0, rel=1e-12)
+        for i in range(200):
+            z = 0.01 + 0.02 * np.sin(2 * np.pi * 3 * (i + 1) * 1e-3)
+            inst.set(z_wire=z)
+            assert inst.step(1e-3) == 0
+            model.step(1e-3, z, 0.0)
+            assert inst.get("F_contact")[0] == model.F_contact
+    bad = tmp_path / "bad.toml"
+    bad.write_text("m = [30.0, -6.0]\nk = [160.0, 7000.0]\nd = [100.0, 45.0]\nF0 = 150.0\ncolour = 1\n")
+    with pytest.raises(ValueError, match="colour: unknown key"):
+        build_script.read_pantograph(bad)
+    bad.write_text("m = [30.0, -6.0]\nk = [160.0, 7000.0]\nd = [100.0, 45.0]\nF0 = 150.0\n")
+    with pytest.raises(RuntimeError, match=r"m2: must be finite and > 0 kg") as exc:
+        build_script.build(["Pantograph"], dest=tmp_path / "bad", pantograph=build_script.read_pantograph(bad))
+    assert "Traceback" not in str(exc.value)  # the validation message, not the builder's stack

@@ -53,19 +53,27 @@ def _load_build_module(path: Path):
     return mod
 
 
-def ensure_fmus(fmu_dir: str | Path | None = None) -> dict[str, Path]:
+def ensure_fmus(fmu_dir: str | Path | None = None, scenario=None) -> dict[str, Path]:
     """Paths of Pantograph.fmu and Catenary.fmu, built (or rebuilt when stale) if possible.
 
     With the repository's ``build.py`` available the FMUs are (re)built into
-    ``fmu_dir`` (default ``<repo>/fmus``) only when their fingerprint changed.
-    Without it (pantocat installed from a wheel) existing FMUs in ``fmu_dir``
-    (default ``$PANTOCAT_FMU_DIR`` or ``./fmus``) are used as they are.
+    ``fmu_dir`` (default ``<repo>/fmus``) only when their fingerprint changed; a
+    scenario whose pantograph does not have 3 masses gets a Pantograph.fmu of its own
+    N built into ``<fmu_dir>/pantograph_<N>_masses/``.  Without it (pantocat
+    installed from a wheel) existing FMUs in ``fmu_dir`` (default
+    ``$PANTOCAT_FMU_DIR`` or ``./fmus``) are used as they are.
     """
     script = find_build_script()
     if script is not None:
         mod = _load_build_module(script)
         dest = Path(fmu_dir) if fmu_dir else mod.DEFAULT_DEST
-        return {k: Path(v) for k, v in mod.build(dest=dest).items()}
+        paths = {k: Path(v) for k, v in mod.build(dest=dest).items()}
+        pan = getattr(scenario, "pantograph", None)
+        if pan is not None and len(pan.m) != 3:
+            chain = {"m": list(pan.m), "k": list(pan.k), "d": list(pan.d), "F0": float(pan.F0)}
+            sub = dest / f"pantograph_{len(pan.m)}_masses"
+            paths["Pantograph"] = Path(mod.build(["Pantograph"], dest=sub, pantograph=chain)["Pantograph"])
+        return paths
     d = Path(fmu_dir or os.environ.get("PANTOCAT_FMU_DIR", "fmus"))
     paths = {n: d / f"{n}.fmu" for n in ("Pantograph", "Catenary")}
     missing = [str(p) for p in paths.values() if not p.is_file()]
@@ -183,7 +191,7 @@ def _cmd_run(args) -> int:
     out_dir = Path(args.out) if args.out else Path(scenario.output.dir)
     plots = scenario.output.plots and not args.no_plots
     try:
-        fmus = ensure_fmus(args.fmu_dir)
+        fmus = ensure_fmus(args.fmu_dir, scenario)
     except (FileNotFoundError, RuntimeError, ValueError) as exc:
         print(f"error: building the FMUs failed: {exc}", file=sys.stderr)
         return 1

@@ -846,7 +846,7 @@ def run_scenario(scenario, fmus: dict | None = None, progress: bool | None = Non
     if fmus is None:
         from ..cli import ensure_fmus
 
-        fmus = ensure_fmus()
+        fmus = ensure_fmus(scenario=scenario)
     sim = Cosimulation(scenario, fmus["Pantograph"], fmus.get("Catenary"), **kwargs)
     return sim.run(progress=progress)
 

@@ -1,14 +1,14 @@
 """``Pantograph`` FMU: thin adapter over :class:`pantocat.pantograph.PantographModel`.
 
-Interface (INTERFACE.md, "Pantograph.fmu"; N = 3 masses, thesis Table 2.1)
+Interface (INTERFACE.md, "Pantograph.fmu"; N masses, default N = 3, thesis Table 2.1)
 --------------------------------------------------------------------------
 
 =================  =========  =======  ==========================================
 name               causality  unit     meaning
 =================  =========  =======  ==========================================
-``m1..m3``         parameter  kg       masses, 1 = frame, 3 = head (> 0)
-``k1..k3``         parameter  N/m      k1 roof spring, k_i between i-1 and i (> 0)
-``d1..d3``         parameter  N.s/m    dampers, same layout (>= 0)
+``m1..mN``         parameter  kg       masses, 1 = frame, N = head (> 0)
+``k1..kN``         parameter  N/m      k1 roof spring, k_i between i-1 and i (> 0)
+``d1..dN``         parameter  N.s/m    dampers, same layout (>= 0)
 ``F0``             parameter  N        static uplift force on mass 1 (> 0)
 ``kc``             parameter  N/m      contact stiffness (> 0, default 50 kN/m)
 ``dc``             parameter  N.s/m    contact damping (>= 0, default 0)
@@ -36,7 +36,10 @@ zero-order hold adds a spurious contact damping of about ``kc dt / 2``
 computed only in ``do_step`` (no direct feedthrough: ``dependencies=""``).
 
 Default values: EN 50318 pantograph of thesis Table 2.1
-(:meth:`PantographParams.en50318`).
+(:meth:`PantographParams.en50318`).  Another chain (any N) is built into the FMU
+with ``python build.py Pantograph --pantograph FILE`` (TOML with ``m``, ``k``,
+``d`` lists and ``F0``): the generated entry class sets :attr:`Pantograph.defaults`,
+which fixes N and the start values.
 """
 
 from __future__ import annotations
@@ -45,7 +48,6 @@ from pythonfmu.default_experiment import DefaultExperiment
 
 from .base import PantocatSlave
 
-N_MASSES = 3
 
 
 def _positive(unit):
@@ -60,20 +62,28 @@ class Pantograph(PantocatSlave):
     description = ("pantocat lumped-mass pantograph (N = 3, thesis Table 2.1) with "
                    "penalty contact F = max(0, kc (z_head - z_wire) + dc (v_head - v_wire))")
     default_experiment = DefaultExperiment(start_time=0.0, stop_time=1.0, step_size=1e-3)
+    #: chain data built into the FMU: dict(m=[...], k=[...], d=[...], F0=...) or None for
+    #: thesis Table 2.1; N = len(m).  Set by build.py's generated entry class.
+    defaults = None
 
     def __init__(self, **kwargs):
         super().__init__(**kwargs)
         from ..contact import DEFAULT_KC
         from ..pantograph import PantographParams
 
-        ref = PantographParams.en50318()
-        for i in range(N_MASSES):
+        if self.defaults is None:
+            ref = PantographParams.en50318()
+        else:  # built-in chain of this FMU (build.py --pantograph); invalid data fails the build
+            ref = PantographParams(**self.defaults)
+            ref.validate(source="Pantograph.fmu built-in chain")
+        self.n_masses = n = len(ref.m)
+        for i in range(n):
             self.param(f"m{i + 1}", ref.m[i], unit="kg", check=_positive("kg"),
-                       description=f"mass {i + 1} ({'frame' if i == 0 else 'head' if i == N_MASSES - 1 else 'intermediate'})")
-        for i in range(N_MASSES):
+                       description=f"mass {i + 1} ({'head' if i == n - 1 else 'frame' if i == 0 else 'intermediate'})")
+        for i in range(n):
             self.param(f"k{i + 1}", ref.k[i], unit="N/m", check=_positive("N/m"),
                        description="stiffness roof-frame" if i == 0 else f"stiffness between masses {i} and {i + 1}")
-        for i in range(N_MASSES):
+        for i in range(n):
             self.param(f"d{i + 1}", ref.d[i], unit="N.s/m", min=0.0,
                        description="damping roof-frame" if i == 0 else f"damping between masses {i} and {i + 1}")
         self.param("F0", ref.F0, unit="N", check=_positive("N"), description="static uplift force on mass 1")
@@ -94,9 +104,9 @@ class Pantograph(PantocatSlave):
 
         v = self.v
         return PantographParams(
-            m=[v[f"m{i + 1}"] for i in range(N_MASSES)],
-            k=[v[f"k{i + 1}"] for i in range(N_MASSES)],
-            d=[v[f"d{i + 1}"] for i in range(N_MASSES)],
+            m=[v[f"m{i + 1}"] for i in range(self.n_masses)],
+            k=[v[f"k{i + 1}"] for i in range(self.n_masses)],
+            d=[v[f"d{i + 1}"] for i in range(self.n_masses)],
             F0=v["F0"],
         )
 
