@@ -46,6 +46,7 @@ from scipy.linalg import blas, lapack
 from .errors import SolverError, ValidationError
 
 _ddot = blas.ddot
+_daxpy = blas.daxpy  # y += a x, in place
 
 try:  # y += A x into a preallocated y (the public `A @ x` allocates; this is the hot loop)
     from scipy.sparse._sparsetools import csr_matvec as _sparsetools_csr_matvec
@@ -197,10 +198,9 @@ class Integrator:
         self.nonlinear = nonlinear
         self.t0 = float(t0)
         self.steps = 0
-        # State rows q, v, a plus a work row (the right-hand side, then a_{n+1}); two buffers
-        # swapped every step, so one step is a few fused BLAS calls without temporaries.
+        # State rows q, v, a plus a work row (the right-hand side, then a_{n+1}), updated in
+        # place: one step is a few BLAS calls without temporaries.
         self._X = np.zeros((4, n))
-        self._Y = np.zeros((4, n))
         if q0 is not None:
             self._X[0] = q0
         if v0 is not None:
@@ -303,9 +303,16 @@ class Integrator:
             self.nonlinear.correct(X, self.cq, rhs)  # in place: slack-dropper correction
         if not math.isfinite(_ddot(rhs, rhs)):
             raise SolverError(f"non-finite state at t = {self.t + self.dt:.6g} s")
-        Y = self._Y
-        np.dot(self._Cn, X, out=Y[:3])  # (q, v, a)_{n+1}
-        self._X, self._Y = Y, X
+        # correctors (3.53)/(3.64) in place (one state buffer: the step's working set stays
+        # small enough for the cache): q += dt v + c1 a + beta dt^2 a+, v += c2 a + gamma dt a+
+        q, v, a = X[0], X[1], X[2]
+        cn = self._Cn
+        _daxpy(v, q, a=cn[0, 1])
+        _daxpy(a, q, a=cn[0, 2])
+        _daxpy(rhs, q, a=cn[0, 3])
+        _daxpy(a, v, a=cn[1, 2])
+        _daxpy(rhs, v, a=cn[1, 3])
+        a[:] = rhs
         if f_idx is None:
             self._f_prev_idx, self._f_prev_val = (), ()
         else:
