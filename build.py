@@ -7,6 +7,7 @@ Usage::
     python build.py --force         # rebuild even if up to date
     python build.py --dest DIR      # elsewhere than fmus/
     python build.py Pantograph --pantograph chain.toml   # another N-mass chain (m, k, d, F0)
+    python build.py Catenary --pantographs 2             # two contact points (indexed names)
 
 From Python::
 
@@ -251,13 +252,16 @@ def read_pantograph(path: str | Path) -> dict:
 
 
 def build(names=None, force: bool = False, dest: str | Path = DEFAULT_DEST,
-          pantograph: dict | None = None) -> dict[str, Path]:
+          pantograph: dict | None = None, pantographs: int = 1) -> dict[str, Path]:
     """Build the named FMUs (default: all of :data:`FMUS`); return ``{name: path}``.
 
     ``pantograph``: chain data (``m``, ``k``, ``d`` lists, ``F0``; see
     :func:`read_pantograph`) built into Pantograph.fmu as its masses and start values,
-    any N; default thesis Table 2.1 (N = 3).
+    any N; default thesis Table 2.1 (N = 3).  ``pantographs``: number of contact points
+    of Catenary.fmu (K >= 2 gives ``x0[i]``, ``F_contact[i]``, ``z_wire[i]``, ...).
     """
+    if not (isinstance(pantographs, int) and 1 <= pantographs <= 16):
+        raise ValueError(f"pantographs: must be an integer in [1, 16], got {pantographs!r}")
     if names is None:
         names = list(FMUS)
     elif isinstance(names, str):
@@ -266,6 +270,8 @@ def build(names=None, force: bool = False, dest: str | Path = DEFAULT_DEST,
     if unknown:
         raise ValueError(f"unknown FMU(s) {unknown}; choose from {sorted(FMUS)}")
     attrs = {"Pantograph": {"defaults": pantograph}} if pantograph is not None else {}
+    if pantographs != 1:
+        attrs["Catenary"] = {"n_pantographs": pantographs}
     return {n: build_fmu(n, *FMUS[n], dest=dest, force=force, class_attrs=attrs.get(n)) for n in names}
 
 
@@ -277,10 +283,13 @@ def main(argv=None) -> int:
     ap.add_argument("--pantograph", metavar="FILE",
                     help="TOML with the chain (m, k, d lists, F0) to build into Pantograph.fmu (any N; "
                          "default thesis Table 2.1)")
+    ap.add_argument("--pantographs", type=int, default=1, metavar="K",
+                    help="contact points of Catenary.fmu (K >= 2: indexed x0[i], F_contact[i], z_wire[i], ...)")
     args = ap.parse_args(argv)
     try:
         chain = read_pantograph(args.pantograph) if args.pantograph else None
-        paths = build(args.names or None, force=args.force, dest=args.dest, pantograph=chain)
+        paths = build(args.names or None, force=args.force, dest=args.dest, pantograph=chain,
+                      pantographs=args.pantographs)
     except (ValueError, RuntimeError) as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 1

@@ -282,3 +282,53 @@ def test_uplift_max_over_a_chosen_section(fmu, model):
         got = inst.get("uplift_max")[0]
     assert up > 1e-4  # the pantograph passed the support
     assert got == pytest.approx(up, rel=1e-12, abs=1e-15)
+
+
+def test_two_pantographs_catenary_fmu(tmp_path, model, built_fmus):
+    """build.py --pantographs 2: indexed contact points; equals the in-process two-load run,
+    and couples with two Pantograph.fmu instances (the trailing one runs in the leading
+    one's wake)."""
+    import build as build_script
+    from fmpy.validation import validate_fmu
+
+    fmu2 = build_script.build(["Catenary"], dest=tmp_path, pantographs=2)["Catenary"]
+    assert validate_fmu(str(fmu2)) == []
+    x0 = (300.0, 100.0)
+    start = {"element_length": EL, "speed": SPEED, "x0[1]": x0[0], "x0[2]": x0[1],
+             **{f"probe_x[{i + 1}]": p for i, p in enumerate(PROBES)}}
+    sim = model.dynamics(H)
+    n = 200
+    with FmpyInstance(fmu2, start_values=start) as inst:
+        assert "x0" not in inst.vars and "F_contact" not in inst.vars
+        for i in range(n):
+            F = (force(i), 150.0)
+            inst.set(**{"F_contact[1]": F[0], "F_contact[2]": F[1]})
+            assert inst.step(H) == 0
+            xs = [x + SPEED * (i + 1) * H for x in x0]
+            sim.step(xs, F)
+        got = inst.get("z_wire[1]", "z_wire[2]", "x_contact[1]", "x_contact[2]")
+    assert got[2:] == pytest.approx(xs, abs=1e-12)
+    assert got[:2] == pytest.approx(list(sim.wire_height(np.array(xs))), rel=1e-12, abs=1e-15)
+    # coupled: catenary first, then both pantographs (Gauss-Seidel), 0.5 s
+    with FmpyInstance(fmu2, start_values=start) as cat:
+        zs = cat.get("z_wire[1]", "z_wire[2]")
+        pans = [FmpyInstance(built_fmus["Pantograph"], instance_name=f"pan{i + 1}",
+                             init_inputs={"z_wire": zs[i]}) for i in range(2)]
+        Fs = [p.get("F_contact")[0] for p in pans]
+        assert Fs == pytest.approx([169.0, 169.0])
+        F_hist = []
+        for i in range(500):
+            cat.set(**{"F_contact[1]": Fs[0], "F_contact[2]": Fs[1]})
+            assert cat.step(H) == 0
+            out = cat.get("z_wire[1]", "v_wire[1]", "z_wire[2]", "v_wire[2]")
+            for j, p in enumerate(pans):
+                p.set(z_wire=out[2 * j], v_wire=out[2 * j + 1])
+                assert p.step(H) == 0
+            Fs = [p.get("F_contact")[0] for p in pans]
+            F_hist.append(Fs)
+        for p in pans:
+            p.__exit__(None, None, None)
+    F_hist = np.array(F_hist)
+    assert np.all(F_hist >= 0.0) and np.all(np.isfinite(F_hist))
+    assert 50.0 < F_hist[:, 0].mean() < 300.0 and 50.0 < F_hist[:, 1].mean() < 300.0
+    assert not np.allclose(F_hist[:, 0], F_hist[:, 1])  # the two see different wire states

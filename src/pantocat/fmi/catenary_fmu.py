@@ -33,6 +33,12 @@ name                 causality  unit   meaning
                                        spans away from both ends
 ===================  =========  =====  ===============================================
 
+Several pantographs (INTERFACE.md): an FMU built with ``python build.py Catenary
+--pantographs K`` (K >= 2) has, per pantograph i = 1..K, the parameter ``x0[i]``, the
+input ``F_contact[i]`` and the outputs ``z_wire[i]``, ``v_wire[i]``, ``x_contact[i]``
+(FMI structured naming; ``speed`` shared).  The default build (K = 1) has the plain
+names above.
+
 Life cycle: the description is loaded and the FE model built (mesh, matrices,
 form-finding) at ``fmi2ExitInitializationMode``, never at import.  Before the
 first step every output is the static state at ``x0`` (``v = 0``,
@@ -81,6 +87,8 @@ class Catenary(PantocatSlave):
     description = ("pantocat finite-element catenary (contact + messenger wire, droppers, "
                    "supports) loaded by a moving pantograph contact force")
     default_experiment = DefaultExperiment(start_time=0.0, stop_time=1.0, step_size=1e-3)
+    #: number of pantographs (contact points); set by build.py's generated entry class
+    n_pantographs = 1
 
     def __init__(self, **kwargs):
         super().__init__(**kwargs)
@@ -88,7 +96,17 @@ class Catenary(PantocatSlave):
                           "empty = built-in EN 50318 reference model")
         self.param("speed", 320.0 / 3.6, unit="m/s", check=_speed_ok,
                    description="pantograph speed")
-        self.param("x0", 0.0, unit="m", description="pantograph position at the start time")
+        K = int(self.n_pantographs)
+        idx = [""] if K == 1 else [f"[{i + 1}]" for i in range(K)]
+        self._x0n = [f"x0{s}" for s in idx]
+        self._Fn = [f"F_contact{s}" for s in idx]
+        self._zn = [f"z_wire{s}" for s in idx]
+        self._vn = [f"v_wire{s}" for s in idx]
+        self._xn = [f"x_contact{s}" for s in idx]
+        for i, name in enumerate(self._x0n):  # pantograph i starts 200 m behind pantograph i-1
+            self.param(name, 200.0 * (K - 1 - i), unit="m",
+                       description=f"pantograph {i + 1} position at the start time" if K > 1 else
+                       "pantograph position at the start time")
         self.string_param("scheme", "hht", choices=("hht", "newmark"),
                           description="time integration scheme: hht or newmark")
         self.param("alpha", -0.1, min=-1.0 / 3.0, max=0.0,
@@ -101,10 +119,11 @@ class Catenary(PantocatSlave):
                    description="analysed section end for uplift_max (negative: automatic)")
         self.param_array("probe_x", DEFAULT_PROBES, unit="m",
                          description="contact-wire monitoring probe position")
-        self.input("F_contact", 0.0, unit="N", description="upward contact force at x_contact")
-        self.output("z_wire", 0.0, unit="m", description="contact-wire height at x_contact")
-        self.output("v_wire", 0.0, unit="m/s", description="contact-wire velocity at x_contact")
-        self.output("x_contact", 0.0, unit="m", description="pantograph position x0 + speed*t")
+        for F, z, vw, x in zip(self._Fn, self._zn, self._vn, self._xn):
+            self.input(F, 0.0, unit="N", description=f"upward contact force at {x}")
+            self.output(z, 0.0, unit="m", description=f"contact-wire height at {x}")
+            self.output(vw, 0.0, unit="m/s", description=f"contact-wire velocity at {x}")
+            self.output(x, 0.0, unit="m", description="pantograph position x0 + speed*t")
         self.output_array("probe_z", N_PROBES, unit="m", description="contact-wire height at probe")
         self.output_array("probe_v", N_PROBES, unit="m/s", description="contact-wire velocity at probe")
         self.output("uplift_max", 0.0, unit="m",
@@ -126,9 +145,10 @@ class Catenary(PantocatSlave):
         self.model = CatenaryModel(desc, element_length=self.v["element_length"])
         lo, hi = float(self.model.x_min), float(self.model.x_max)
         p = Problems("Catenary parameters")
-        x0 = self.v["x0"]
-        if not lo <= x0 <= hi:
-            p.add("x0", f"{x0:g} m is outside the modelled line [{lo:g}, {hi:g}] m")
+        for name in self._x0n:
+            if not lo <= self.v[name] <= hi:
+                p.add(name, f"{self.v[name]:g} m is outside the modelled line [{lo:g}, {hi:g}] m")
+        x0 = max(self.v[name] for name in self._x0n)  # the leading pantograph
         for i, name in enumerate(self.names("probe_x")):
             if not lo <= self.v[name] <= hi:
                 hint = (" (the default suits the built-in 10 x 55 m reference; set the probes "
@@ -160,29 +180,38 @@ class Catenary(PantocatSlave):
             self.vars[self._meta[f"probe_v[{i + 1}]"]["vr"]].getter = lambda i=i: self._probe_values()[1][i]
         self.v["uplift_max"] = 0.0
         self._lo, self._hi = lo, hi
-        self._publish(x0)
+        self._publish([self.v[name] for name in self._x0n])
 
     def on_step(self, t, h):
         v = self.v
-        x = v["x0"] + v["speed"] * (t + h - self._start_time)
-        if not self._lo <= x <= self._hi:
-            from ..errors import ValidationError
+        dx = v["speed"] * (t + h - self._start_time)
+        xs = [v[name] + dx for name in self._x0n]
+        for i, x in enumerate(xs):
+            if not self._lo <= x <= self._hi:
+                from ..errors import ValidationError
 
-            raise ValidationError([f"x_contact: the pantograph left the modelled line "
-                                   f"[{self._lo:g}, {self._hi:g}] m at "
-                                   f"t = {t + h:g} s (x = {x:g} m)"], "Catenary")
+                raise ValidationError([f"{self._xn[i]}: the pantograph left the modelled line "
+                                       f"[{self._lo:g}, {self._hi:g}] m at "
+                                       f"t = {t + h:g} s (x = {x:g} m)"], "Catenary")
         sim = self.sim
         if h != sim.dt and not math.isclose(sim.dt, h, rel_tol=1e-12, abs_tol=0.0):
             sim.set_dt(h)
-        point = self.model.point(x)
-        sim.step_point(point, v["F_contact"])
+        if len(xs) == 1:
+            points = [self.model.point(xs[0])]
+            sim.step_point(points[0], v[self._Fn[0]])
+        else:
+            points = [self.model.point(x) for x in xs]
+            idx, val = [], []
+            for pt, F in zip(points, self._Fn):
+                idx += pt.idx
+                val += [Nk * v[F] for Nk in pt.N]
+            sim.integ.step(idx, val)
         if len(self._uplift_idx):
             u = float(sim.integ.q[self._uplift_idx].max())
             if u > v["uplift_max"]:
                 v["uplift_max"] = u
-        self._publish(x, point)
+        self._publish(xs, points)
 
-    # ---------------------------------------------------------------- helpers
     def _probe_values(self):
         """Heights and velocities at the probes for the current state (cached per step)."""
         if self._probe_cache is None:
@@ -192,15 +221,16 @@ class Catenary(PantocatSlave):
             self._probe_cache = (z.tolist(), v.tolist())
         return self._probe_cache
 
-    def _publish(self, x, point=None):
+    def _publish(self, xs, points=None):
         sim = self.sim
-        if point is None:
-            point = self.model.point(x)
+        if points is None:
+            points = [self.model.point(x) for x in xs]
         v = self.v
         self._probe_cache = None
-        v["x_contact"] = float(x)
-        v["z_wire"] = sim.height_at(point)
-        v["v_wire"] = sim.velocity_at(point)
+        for x, pt, xn, zn, vn in zip(xs, points, self._xn, self._zn, self._vn):
+            v[xn] = float(x)
+            v[zn] = sim.height_at(pt)
+            v[vn] = sim.velocity_at(pt)
 
     # ------------------------------------------------------------------ state
     def _state_extra(self):
