@@ -191,3 +191,24 @@ def test_run_study_writes_csv_png_json(tmp_path):
     scen2.write_text('study = "routes"\nkcs = [50e3, 1e6]\nn_spans = 8\nskip_spans = 3\n', encoding="utf-8")
     assert main([str(scen2), "--out", str(tmp_path / "rt"), "--no-progress"]) == 0
     assert (tmp_path / "rt" / "routes.png").is_file() and (tmp_path / "rt" / "routes.csv").is_file()
+
+
+def test_wave_speed_study_measures_phase_and_group_velocity(tmp_path):
+    """Chapter 3 study: the FE tone burst's carrier travels at eq. (3.69), its envelope at
+    d omega / d k (and both at the discrete model's speeds); the string model's phase-speed
+    error (3.31) grows with frequency."""
+    scen = tmp_path / "ws.toml"
+    scen.write_text('study = "wave_speeds"\nfreqs = [20.0]\ndts = [5e-4]\n', encoding="utf-8")
+    s = run_study(scen, tmp_path / "out", show_progress=False)
+    (m,) = s["measured"]
+    assert m["phase_m_s"] == pytest.approx(128.16, rel=5e-3)  # eq. (3.69) at 20 Hz (README value)
+    assert m["group_m_s"] == pytest.approx(129.15, rel=1e-2)  # d omega / d k at 20 Hz
+    assert m["phase_m_s"] == pytest.approx(m["phase_discrete_m_s"], rel=1e-3)
+    assert (tmp_path / "out" / "wave_speeds.png").is_file() and (tmp_path / "out" / "dispersion.csv").is_file()
+    curves = np.genfromtxt(tmp_path / "out" / "dispersion.csv", delimiter=",", names=True)
+    err = curves["contact_stringvsbeam_difference_eq_331_"]
+    assert err[0] < 0.01 and np.all(np.diff(err) > 0) and err[-1] > 10.0
+    with pytest.raises(ValidationError, match=r"dts: needs one time step per frequency"):
+        parse_study({"study": "wave_speeds", "freqs": [20.0, 50.0], "dts": [1e-4]})
+    with pytest.raises(ValidationError, match=r"dts\[0\]: .* too coarse"):
+        parse_study({"study": "wave_speeds", "freqs": [100.0], "dts": [3e-3]})

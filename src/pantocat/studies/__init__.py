@@ -70,7 +70,8 @@ _GEOM = {
     "skip_spans": _i(4, 1, 20),
 }
 
-#: Registry: study name -> (function name in :mod:`.chapter2`, parameter schema, description).
+#: Registry: study name -> (function in :mod:`.chapter2`, or ``module.function`` of this
+#: package, parameter schema, description).
 STUDIES: dict[str, tuple[str, dict, str]] = {
     "frf": ("frf_study", {
         "kcs": _fl([50e3, 170e3, 1.9e6], unit="N/m", max_len=6),
@@ -117,6 +118,15 @@ STUDIES: dict[str, tuple[str, dict, str]] = {
         "n_kc": _i(200, 5, 20000),
         "targets_hz": _fl([27.0, 90.0], unit="Hz", max_len=6),
     }, "third mode vs kc for several m3 against sqrt(kc/m3)/(2 pi) (section 2.4, 5.2)"),
+    "wave_speeds": ("chapter3.wave_speed_study", {
+        "freqs": _fl([20.0, 50.0, 100.0], unit="Hz", max_len=8),
+        "dts": _fl([1e-4, 1e-4, 1e-4], unit="s", max_len=8),
+        "scheme": _s("newmark", ("newmark", "hht")),
+        "alpha": _f(-0.1, -1.0 / 3.0, 0.0),
+        "n_cycles": _i(10, 3, 50),
+        "f_max": _f(200.0, 1.0, 2000.0, unit="Hz"),
+        "element_length": _f(0.25, 0.0, 2.0, lo_open=True, unit="m"),
+    }, "dispersion: phase/group speed vs f, string-model error, FE tone-burst speeds (section 3.4, Fig 3.2, Table 3.2)"),
 }
 
 
@@ -246,6 +256,14 @@ def parse_study(data: dict, source: str = "study") -> tuple[str, dict, str]:
     if name == "frf":
         if kwargs.get("f_min", 0.1) >= kwargs.get("f_max", 200.0):
             p.add("f_max", "must be > f_min")
+    if name == "wave_speeds":
+        fr = kwargs.get("freqs", schema["freqs"][1])
+        dts = kwargs.get("dts", schema["dts"][1])
+        if len(dts) != len(fr):
+            p.add("dts", f"needs one time step per frequency ({len(fr)}), got {len(dts)}")
+        for i, (f0, d) in enumerate(zip(fr, dts)):
+            if not 2 * np.pi * f0 * d < 0.5:  # >= ~12 steps per period
+                p.add(f"dts[{i}]", f"{d:g} s is too coarse for {f0:g} Hz (need 2 pi f dt < 0.5)")
     dx = kwargs.get("dx", 0.05)
     if "dx" in schema and abs(55.0 / dx - round(55.0 / dx)) > 1e-6 * 55.0 / dx:
         p.add("dx", f"the span (55 m) must be an integer number of samples, got dx = {dx!r} m")
@@ -342,12 +360,13 @@ def run_study(scenario_path, out_dir=None, show_progress: bool = True, plots: bo
         The JSON summary (also written to ``summary.json``) with ``study``,
         ``title``, ``parameters``, ``runtime_s``, ``files`` and the study's numbers.
     """
-    from . import chapter2
+    import importlib
 
     path = Path(scenario_path)
     name, kwargs, title = load_study(path)
     out = Path(out_dir) if out_dir is not None else Path("results") / "studies" / path.stem
-    fn = getattr(chapter2, STUDIES[name][0])
+    mod_name, _, fn_name = STUDIES[name][0].rpartition(".")
+    fn = getattr(importlib.import_module(f"{__name__}.{mod_name or 'chapter2'}"), fn_name)
     if name == "kc_sweep":
         kwargs = dict(kwargs, show_progress=show_progress)
     t0 = time.perf_counter()

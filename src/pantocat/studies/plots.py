@@ -13,7 +13,8 @@ import numpy as np
 
 from .chapter2 import DROPPER_SPACING
 
-__all__ = ["plot_frf", "plot_geometric_force", "plot_routes", "plot_kc_sweep", "plot_head_mass", "PLOTTERS"]
+__all__ = ["plot_frf", "plot_geometric_force", "plot_routes", "plot_kc_sweep", "plot_head_mass", "plot_wave_speeds",
+           "PLOTTERS"]
 
 
 def _plt():
@@ -323,7 +324,38 @@ def plot_head_mass(result, out_dir) -> list[str]:
     return [_save(fig, Path(out_dir) / "head_mass.png")]
 
 
+def plot_wave_speeds(result, out_dir) -> list[str]:
+    """Phase and group velocity vs frequency (eq. 3.69, d omega/dk), string-vs-beam difference
+    (eq. 3.31, Fig. 3.2), and the FE tone-burst measurements against them."""
+    plt = _plt()
+    c, m = result.data["curves"], result.data["measured"]
+    f = c["f [Hz]"]
+    fig, (a1, a2) = plt.subplots(1, 2, figsize=(12, 4.8))
+    for i, name in enumerate(["beam_3_1", *result.data["wires"]]):
+        a1.plot(f, c[f"{name} phase [m/s]"], color=f"C{i}", label=f"{name}: phase velocity (3.69)")
+        a1.plot(f, c[f"{name} group [m/s]"], color=f"C{i}", ls="--", label=f"{name}: group velocity dω/dk")
+    a1.plot(m["f [Hz]"], m["phase measured [m/s]"], "ko", mfc="none", label="FE tone burst: carrier")
+    a1.plot(m["f [Hz]"], m["group measured [m/s]"], "k^", mfc="none", label="FE tone burst: envelope")
+    a1.plot(m["f [Hz]"], m["phase discrete [m/s]"], "kx", ms=5, label="discrete model (mesh + dt)")
+    a1.plot(m["f [Hz]"], m["group discrete [m/s]"], "k+", ms=7)
+    a1.set_xlabel("frequency f [Hz]")
+    a1.set_ylabel("wave speed [m/s]")
+    a1.set_title("dispersion of the tensioned Euler–Bernoulli wire")
+    a1.grid(alpha=0.3)
+    a1.legend(fontsize=7)
+    for i, name in enumerate(result.data["wires"], start=1):
+        a2.plot(f, c[f"{name} string-vs-beam difference eq. 3.31 [%]"], color=f"C{i}", label=name)
+    a2.set_xlabel("frequency f [Hz]")
+    a2.set_ylabel("(c_beam − c_string) / c_beam [%]")
+    a2.set_title("phase-speed error of the string model, eq. (3.31) (Fig. 3.2)")
+    a2.grid(alpha=0.3)
+    a2.legend(fontsize=8)
+    fig.tight_layout()
+    return [_save(fig, Path(out_dir) / "wave_speeds.png")]
+
+
 PLOTTERS = {
+    "wave_speeds": plot_wave_speeds,
     "frf": plot_frf,
     "geometric_force": plot_geometric_force,
     "routes": plot_routes,
