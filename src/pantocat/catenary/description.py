@@ -43,6 +43,11 @@ built-in EN 50318 reference model with the source of every value)::
     alpha = 0.0125                    # 1/s, >= 0
     beta = 1e-4                       # s, >= 0
 
+    [[point_masses]]                  # optional: extra lumped masses (a claw, a junction, §4.1)
+    x = 27.5                          # m, in [0, n_spans * span]
+    mass = 1.0                        # kg, > 0
+    wire = "contact"                  # "contact" | "messenger"
+
 End conditions: ``pinned`` fixes the vertical displacement (rotation free),
 ``clamped`` fixes both, ``free`` leaves both free (the tension still acts through the
 geometric stiffness), ``absorbing`` is a free end with a vertical dashpot
@@ -133,6 +138,7 @@ class CatenaryDescription:
     supports: Supports = field(default_factory=Supports)
     rayleigh_alpha: float = 0.0
     rayleigh_beta: float = 0.0
+    point_masses: tuple[tuple[float, float, str], ...] = ()  # (x [m], mass [kg], wire role)
     name: str = ""
     source: str = ""
 
@@ -159,7 +165,8 @@ class CatenaryDescription:
 
 # ----------------------------------------------------------------------------- parsing
 
-_TOP = {"name", "layout", "wires", "droppers", "presag", "supports", "damping"}
+_TOP = {"name", "layout", "wires", "droppers", "presag", "supports", "damping", "point_masses"}
+_POINT_MASS = {"x": ">=0", "mass": ">0", "wire": "role"}
 _LAYOUT = {"n_spans": "int>=1", "span": ">0", "encumbrance": ">0"}
 _WIRE = {
     "name": "str",
@@ -335,6 +342,19 @@ def parse_description(data: dict, source: str = "catenary description") -> Caten
     else:
         target = ps.get("target_sag", tuple(0.0 for _ in droppers.positions))
 
+    pm_raw = data.get("point_masses", [])
+    point_masses = []
+    if not isinstance(pm_raw, list):
+        p.add("point_masses", "must be an array of tables [[point_masses]] with x, mass, wire")
+        pm_raw = []
+    for i, pm in enumerate(pm_raw):
+        t = _check_table(p, f"point_masses[{i}]", pm, _POINT_MASS)
+        for req in ("x", "mass"):
+            if isinstance(pm, dict) and req not in pm:
+                p.add(f"point_masses[{i}].{req}", "missing (required)")
+        if "x" in t and "mass" in t:
+            point_masses.append((t["x"], t["mass"], t.get("wire", "contact")))
+
     su = _check_table(p, "supports", data.get("supports", {}), _SUPPORTS)
     dp = _check_table(p, "damping", data.get("damping", {}), _DAMPING)
 
@@ -349,6 +369,7 @@ def parse_description(data: dict, source: str = "catenary description") -> Caten
         supports=Supports(**su),
         rayleigh_alpha=dp.get("alpha", 0.0),
         rayleigh_beta=dp.get("beta", 0.0),
+        point_masses=tuple(point_masses),
         name=name,
         source=source,
     )
@@ -368,6 +389,12 @@ def _check_semantics(d: CatenaryDescription, p: Problems) -> None:
         p.add("droppers.positions", "a messenger wire needs at least one dropper per span")
     if d.messenger is None and pos:
         p.add("droppers.positions", "droppers need a wire with role 'messenger'")
+    roles = {w.role for w in d.wires}
+    for i, (x, _, role) in enumerate(d.point_masses):
+        if not 0.0 <= x <= d.length:
+            p.add(f"point_masses[{i}].x", f"must lie on the line [0, {d.length:g}] m, got {x:g}")
+        if role not in roles:
+            p.add(f"point_masses[{i}].wire", f"no wire with role {role!r} in this description")
     if len(d.target_sag) != len(pos):
         p.add("presag.target_sag", f"needs one value per dropper position ({len(pos)}), got {len(d.target_sag)}")
     for i, s in enumerate(d.target_sag):

@@ -78,7 +78,8 @@ class CatenaryModel:
         self.dropper_span = np.repeat(np.arange(desc.n_spans), len(pos))
         self.dropper_x = (self.dropper_span * desc.span + np.tile(pos, desc.n_spans)) if len(pos) else np.zeros(0)
         sag = np.tile(np.asarray(desc.target_sag, dtype=float), desc.n_spans) if len(pos) else np.zeros(0)
-        self.mesh = mesh = Mesh(build_grid(np.concatenate([self.support_x, self.dropper_x]), L, element_length), nw)
+        pm_x = np.array([x for x, _, _ in desc.point_masses], dtype=float)
+        self.mesh = mesh = Mesh(build_grid(np.concatenate([self.support_x, self.dropper_x, pm_x]), L, element_length), nw)
         self.support_nodes = np.array([mesh.node_at(x) for x in self.support_x])
         self.dropper_nodes = np.array([mesh.node_at(x) for x in self.dropper_x], dtype=int)
         n = mesh.n_dof
@@ -100,6 +101,8 @@ class CatenaryModel:
             np.add.at(lumps[CW], self.dropper_nodes, dr.clamp_mass_contact)
             np.add.at(lumps[MW], self.dropper_nodes, dr.clamp_mass_messenger)
         sup = support.supports_of(desc, nw)
+        for x, mass, role in desc.point_masses:
+            lumps[CW if role == "contact" else MW][mesh.node_at(x)] += mass
         for w in range(nw):
             np.add.at(lumps[w], self.support_nodes, sup[w].mass)
             f_wire[w][0::2] -= lumps[w] * self.gravity

@@ -127,6 +127,15 @@ STUDIES: dict[str, tuple[str, dict, str]] = {
         "f_max": _f(200.0, 1.0, 2000.0, unit="Hz"),
         "element_length": _f(0.25, 0.0, 2.0, lo_open=True, unit="m"),
     }, "dispersion: phase/group speed vs f, string-model error, FE tone-burst speeds (section 3.4, Fig 3.2, Table 3.2)"),
+    "reflection": ("chapter4.reflection_study", {
+        "masses": _fl([0.195, 1.0], unit="kg", max_len=6),
+        "f_max": _f(120.0, 1.0, 2000.0, unit="Hz"),
+        "dropper_k": _f(1e5, 0.0, 1e9, lo_open=True, unit="N/m"),
+        "dropper_d": _f(0.0, 0.0, 1e6, unit="N s/m"),
+        "dropper_mass": _f(0.195, 0.0, 100.0, unit="kg"),
+        "fe_check": ("bool", True, None, ""),
+        "fe_f_max": _f(40.0, 1.0, 80.0, unit="Hz"),
+    }, "reflection/transmission at claw masses and a dropper, 0 Hz values, FE check (Figs 4.2, 4.5-4.8)"),
 }
 
 

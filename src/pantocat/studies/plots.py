@@ -14,7 +14,7 @@ import numpy as np
 from .chapter2 import DROPPER_SPACING
 
 __all__ = ["plot_frf", "plot_geometric_force", "plot_routes", "plot_kc_sweep", "plot_head_mass", "plot_wave_speeds",
-           "PLOTTERS"]
+           "plot_reflection", "PLOTTERS"]
 
 
 def _plt():
@@ -354,7 +354,45 @@ def plot_wave_speeds(result, out_dir) -> list[str]:
     return [_save(fig, Path(out_dir) / "wave_speeds.png")]
 
 
+def plot_reflection(result, out_dir) -> list[str]:
+    """|R|, |T| at claw masses (Fig 4.2) and at a dropper for CW / MW incidence (Figs 4.5-4.8),
+    with the FE check of the mass formula."""
+    plt = _plt()
+    tm, td = result.tables["mass"], result.tables["dropper"]
+    fe = result.tables.get("fe_check")
+    fig, axes = plt.subplots(1, 3 if fe else 2, figsize=(15 if fe else 11, 4.6))
+    f = tm["f [Hz]"]
+    for i, m in enumerate(result.data["masses"]):
+        axes[0].plot(f, tm[f"|R| m={m:g} kg"], color=f"C{i}", ls="-", label=f"|R|, m = {m:g} kg")
+        axes[0].plot(f, tm[f"|T| m={m:g} kg"], color=f"C{i}", ls="--", label=f"|T|, m = {m:g} kg")
+    axes[0].set_title("lumped mass on the contact wire (Fig 4.2)")
+    for j, inc in enumerate(("CW", "MW")):
+        axes[1].plot(f, td[f"|R| {inc} incident"], color=f"C{2 + j}", ls="-", label=f"|R|, wave on the {inc}")
+        axes[1].plot(f, td[f"|T same wire| {inc} incident"], color=f"C{2 + j}", ls="--", label=f"|T| same wire ({inc})")
+        axes[1].plot(f, td[f"|T other wire| {inc} incident"], color=f"C{2 + j}", ls=":", label=f"|T| other wire ({inc} -> )")
+    z0 = result.summary["zero_frequency"]
+    axes[1].set_title(f"dropper (0 Hz: T_CW = {z0['T_CW_to_CW (4.86)']:.4f}, T_MW = {z0['T_MW_to_MW (4.87)']:.4f})")
+    for ax in axes[:2]:
+        ax.set_xlabel("frequency f [Hz]")
+        ax.set_ylabel("coefficient magnitude [-]")
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=7)
+    if fe:
+        ax = axes[2]
+        ax.plot(fe["f [Hz]"], fe["|T| FE"], "k.", ms=3, label="FE string with point mass")
+        ax.plot(fe["f [Hz]"], fe["|T| 2Z/(2Z+iwm)"], "C0", label="2Z / (2Z + iωm)  (system 4.77)")
+        ax.plot(fe["f [Hz]"], fe["|T| Z/(Z+iwm) (4.78)"], "C3--", label="Z / (Z + iωm)  (as printed, 4.78)")
+        ax.set_xlabel("frequency f [Hz]")
+        ax.set_ylabel("|T| [-]")
+        ax.set_title(f"FE check, m = {result.summary['fe_check']['mass_kg']:g} kg")
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=7)
+    fig.tight_layout()
+    return [_save(fig, Path(out_dir) / "reflection.png")]
+
+
 PLOTTERS = {
+    "reflection": plot_reflection,
     "wave_speeds": plot_wave_speeds,
     "frf": plot_frf,
     "geometric_force": plot_geometric_force,
