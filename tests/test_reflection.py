@@ -67,3 +67,20 @@ def test_fe_string_with_point_mass_transmits_2Z_over_2Z_plus_iwm():
     T_478 = np.abs(ZC / (ZC + 1j * w * m))
     assert np.max(np.abs(T_fe[sel] / T_2Z - 1)) < 0.01
     assert np.max(np.abs(T_fe[sel] / T_478 - 1)) > 0.3
+
+
+def test_fe_dropper_between_two_wires_matches_the_junction_coefficients():
+    """FE contact + messenger strings, one dropper (k 1e5 N/m, 0.195 kg claws): the measured
+    reflection and the transmissions on both wires equal the analytic junction, and at low
+    frequency the 0 Hz coefficient a = 0.5673 of eqs. (4.86), (4.91)."""
+    from pantocat.studies.chapter4 import fe_dropper_transmission
+
+    f, R, T_same, T_other, good = fe_dropper_transmission(k=1e5, clamp=0.195)
+    sel = good & (f > 0.5) & (f < 30.0)
+    r = reflection.junction(2 * np.pi * f[sel], ZC, 0.195, ZM, 0.195, k=1e5)
+    for fe, an in ((R, r["R"]), (T_same, r["T_same"]), (T_other, r["T_other"])):
+        assert np.max(np.abs(fe[sel] / np.abs(an) - 1)) < 0.01
+    a = reflection.zero_frequency_transmission(ZC, ZM)
+    i = np.argmin(np.abs(f - 1.0))
+    assert T_same[i] == pytest.approx(a, abs=1e-3) and T_other[i] == pytest.approx(a, abs=1e-3)
+    assert R[i] == pytest.approx(1 - a, abs=1e-3)

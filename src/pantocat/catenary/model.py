@@ -155,7 +155,8 @@ class CatenaryModel:
             n,
         )
         if nw > 1:
-            check_droppers(self.static, self.dropper_span, np.asarray(desc.droppers.positions))
+            check_droppers(self.static, self.dropper_span, np.asarray(desc.droppers.positions),
+                           desc.droppers.tension_only)
         self.dropper_target_z = -sag
 
         # ---- global matrices -------------------------------------------------------------------
@@ -343,6 +344,15 @@ class CatenaryModel:
         """Contact-wire value of a reduced DOF vector q (displacement or velocity) at x."""
         j, N, _ = self.mesh.shape(x)
         idx = self._cw_idx[j]
+        vals = np.where(idx >= 0, q[np.maximum(idx, 0)], 0.0)
+        return np.einsum("...k,...k->...", N, vals)
+
+    def interpolate_wire(self, q: np.ndarray, x, wire: int) -> np.ndarray:
+        """Value of a reduced DOF vector q on wire ``wire`` (0 contact, 1 messenger) at x."""
+        mesh = self.mesh
+        j, N, _ = mesh.shape(x)
+        idx = np.stack([self.red[mesh.dof(j, wire, 0)], self.red[mesh.dof(j, wire, 1)],
+                        self.red[mesh.dof(j + 1, wire, 0)], self.red[mesh.dof(j + 1, wire, 1)]], axis=-1)
         vals = np.where(idx >= 0, q[np.maximum(idx, 0)], 0.0)
         return np.einsum("...k,...k->...", N, vals)
 

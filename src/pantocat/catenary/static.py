@@ -124,8 +124,9 @@ def form_find(
     return StaticState(z_full, lengths, F, sa, ms, rounds)
 
 
-def check_droppers(state: StaticState, spans: np.ndarray, positions: np.ndarray) -> None:
-    """Reject a static state with a dropper in compression or of non-positive length."""
+def check_droppers(state: StaticState, spans: np.ndarray, positions: np.ndarray, tension_only: bool = True) -> None:
+    """Reject a static state with a dropper of non-positive length, or (tension-only
+    droppers) one not in tension."""
     problems = []
     for i, (L, T) in enumerate(zip(state.dropper_length, state.dropper_tension)):
         where = f"dropper {i % len(positions)} of span {spans[i]} (x = {positions[i % len(positions)]:g} m in the span)"
@@ -134,7 +135,7 @@ def check_droppers(state: StaticState, spans: np.ndarray, positions: np.ndarray)
                 f"presag.target_sag[{i % len(positions)}]: cannot be met: {where} would have length {L:.4g} m "
                 f"(the messenger would lie below the contact wire); reduce the sag or raise layout.encumbrance"
             )
-        elif not T > 0:
+        elif tension_only and not T > 0:
             problems.append(
                 f"presag.target_sag[{i % len(positions)}]: cannot be met: {where} would be in compression "
                 f"({T:.4g} N) and droppers carry tension only; choose a sag profile the messenger can hold"

@@ -360,6 +360,7 @@ def plot_reflection(result, out_dir) -> list[str]:
     plt = _plt()
     tm, td = result.tables["mass"], result.tables["dropper"]
     fe = result.tables.get("fe_check")
+    fd = result.tables.get("fe_dropper")
     fig, axes = plt.subplots(1, 3 if fe else 2, figsize=(15 if fe else 11, 4.6))
     f = tm["f [Hz]"]
     for i, m in enumerate(result.data["masses"]):
@@ -382,9 +383,13 @@ def plot_reflection(result, out_dir) -> list[str]:
         ax.plot(fe["f [Hz]"], fe["|T| FE"], "k.", ms=3, label="FE string with point mass")
         ax.plot(fe["f [Hz]"], fe["|T| 2Z/(2Z+iwm)"], "C0", label="2Z / (2Z + iωm)  (system 4.77)")
         ax.plot(fe["f [Hz]"], fe["|T| Z/(Z+iwm) (4.78)"], "C3--", label="Z / (Z + iωm)  (as printed, 4.78)")
+        if fd is not None:
+            for key, col in (("|R|", "C4"), ("|T same|", "C2"), ("|T other|", "C1")):
+                ax.plot(fd["f [Hz]"], fd[key], col, lw=1, label=f"dropper {key} (analytic)")
+                ax.plot(fd["f [Hz]"], fd[f"{key} FE"], ".", color=col, ms=2)
         ax.set_xlabel("frequency f [Hz]")
         ax.set_ylabel("|T| [-]")
-        ax.set_title(f"FE check, m = {result.summary['fe_check']['mass_kg']:g} kg")
+        ax.set_title(f"FE checks: point mass {result.summary['fe_check']['mass_kg']:g} kg; one dropper (dots: FE)")
         ax.grid(alpha=0.3)
         ax.legend(fontsize=7)
     fig.tight_layout()
