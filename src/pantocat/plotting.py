@@ -22,6 +22,14 @@ def _plt():
     return plt
 
 
+def _save(fig, path) -> Path:
+    """Lay out, write the PNG and free the figure."""
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    _plt().close(fig)
+    return Path(path)
+
+
 def _section(result, section):
     xs, xe = section
     return (result.x >= xs) & (result.x <= xe)
@@ -43,10 +51,7 @@ def plot_contact_force(result, stats, filtered, section, path, title="") -> Path
     ax.set_title(title or "Contact force")
     ax.grid(alpha=0.3)
     ax.legend(loc="upper right", fontsize=8)
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return Path(path)
+    return _save(fig, path)
 
 
 def amplitude_spectrum(signal, fs: float):
@@ -73,10 +78,7 @@ def plot_spectrum(result, section, path, lowpass_hz=20.0, speed=None, title="") 
     ax.set_title(title or "Contact-force amplitude spectrum (analysis section, raw)")
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8)
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return Path(path)
+    return _save(fig, path)
 
 
 def plot_uplift(result, span, path, title="") -> Path:
@@ -95,10 +97,7 @@ def plot_uplift(result, span, path, title="") -> Path:
     ax.set_title(title or "Contact-wire uplift")
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8, loc="upper left")
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return Path(path)
+    return _save(fig, path)
 
 
 def plot_head_trajectory(result, path, title="") -> Path:
@@ -112,10 +111,7 @@ def plot_head_trajectory(result, path, title="") -> Path:
     ax.set_title(title or "Pantograph head trajectory")
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8)
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return Path(path)
+    return _save(fig, path)
 
 
 def plot_all(result, stats, filtered, scenario, out_dir) -> list[Path]:
@@ -158,7 +154,4 @@ def plot_static(report: dict, model, path, title="") -> Path:
                  f"{el['support_mm_per_N']:.3f} mm/N, uniformity {el['uniformity_percent']:.0f} %", fontsize=9)
     a2.grid(alpha=0.3)
     fig.suptitle(title or "static state")
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return Path(path)
+    return _save(fig, path)
