@@ -68,17 +68,10 @@ class FmpyInstance:
         self.t = start_time
 
     def set(self, **values):
+        from pantocat.cosim.orchestrator import set_variable
+
         for name, value in values.items():
-            v = self.vars[name]
-            vr = [v.valueReference]
-            if v.type == "Real":
-                self.fmu.setReal(vr, [float(value)])
-            elif v.type == "Integer":
-                self.fmu.setInteger(vr, [int(value)])
-            elif v.type == "Boolean":
-                self.fmu.setBoolean(vr, [bool(value)])
-            else:
-                self.fmu.setString(vr, [str(value)])
+            set_variable(self.fmu, self.vars[name], value)
 
     def get(self, *names):
         out = []

@@ -184,6 +184,19 @@ class CosimError(SolverError):
 
 
 # ----------------------------------------------------------------------------- FMU wrapper
+def set_variable(fmu, variable, value) -> None:
+    """Set one variable of an fmpy ``FMU2Slave`` by its model-description entry and type."""
+    vr = [variable.valueReference]
+    if variable.type == "Real":
+        fmu.setReal(vr, [float(value)])
+    elif variable.type == "Integer":
+        fmu.setInteger(vr, [int(value)])
+    elif variable.type == "Boolean":
+        fmu.setBoolean(vr, [bool(value)])
+    else:
+        fmu.setString(vr, [str(value)])
+
+
 class FmuSlave:
     """One fmpy ``FMU2Slave`` addressed by variable name, with a collecting logger.
 
@@ -271,16 +284,7 @@ class FmuSlave:
             if name not in self.vars:
                 raise CosimError(f"{self.name}: {self.path.name} has no variable {name!r} "
                                  "(see INTERFACE.md for the contract)")
-            v = self.vars[name]
-            vr = [v.valueReference]
-            if v.type == "Real":
-                self.fmu.setReal(vr, [float(value)])
-            elif v.type == "Integer":
-                self.fmu.setInteger(vr, [int(value)])
-            elif v.type == "Boolean":
-                self.fmu.setBoolean(vr, [bool(value)])
-            else:
-                self.fmu.setString(vr, [str(value)])
+            set_variable(self.fmu, self.vars[name], value)
 
     def get_real(self, names) -> list[float]:
         return self.fmu.getReal(self.vr(names))
