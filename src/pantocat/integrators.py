@@ -300,7 +300,7 @@ class Integrator:
             self.nonlinear.add_previous(rhs, al)
         self._S.solve_inplace(rhs)  # rhs := a_{n+1} of the linear step
         if self.nonlinear is not None:
-            self.nonlinear.correct(X, self.cq, rhs)  # in place: slack-dropper correction
+            self.nonlinear.correct(X, rhs)  # in place: slack-dropper correction
         if not math.isfinite(_ddot(rhs, rhs)):
             raise SolverError(f"non-finite state at t = {self.t + self.dt:.6g} s")
         # correctors (3.53)/(3.64) in place (one state buffer: the step's working set stays

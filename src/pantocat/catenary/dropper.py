@@ -69,7 +69,6 @@ class TensionOnlyLinks:
         self.total_iterations = 0
         self._P = None
         self._G = None
-        self._c = 0.0
 
     # -- helpers ------------------------------------------------------------------------------
     def _gather(self, x: np.ndarray) -> np.ndarray:
@@ -116,7 +115,7 @@ class TensionOnlyLinks:
             big = np.flatnonzero(np.abs(col) > 1e-17 * np.abs(col).max())
             lo, hi = int(big[0]), int(big[-1]) + 1
             self._P.append((lo, hi, col[lo:hi].copy()))
-        self._c = c = (1.0 + integ.scheme.alpha) * integ.scheme.beta * integ.dt**2
+        c = (1.0 + integ.scheme.alpha) * integ.scheme.beta * integ.dt**2
         self._H = np.asfortranarray(c * self.k[:, None] * G)
         self._Hd = np.diag(self._H).copy()
         self._alpha = integ.scheme.alpha
@@ -138,12 +137,12 @@ class TensionOnlyLinks:
                 rhs[it[j]] += alpha * z[j]
                 rhs[ib[j]] -= alpha * z[j]
 
-    def correct(self, X: np.ndarray, cq: np.ndarray, a_lin: np.ndarray) -> None:
+    def correct(self, X: np.ndarray, a_lin: np.ndarray) -> None:
         """Converge the slack correction g(q_{n+1}) and apply it to ``a_lin`` in place.
 
         ``X`` holds the state rows (q, v, a) at t_n and, in row 3, ``a_lin`` (the linear
         step's acceleration); ``q_{n+1} = cq . X[:3] + beta dt^2 a_lin`` (eqs. 3.51/3.62,
-        ``cq`` is folded into the map built by :meth:`bind`).  This runs every step, so
+        the integrator's predictor weights ``cq`` are folded into the map built by :meth:`bind`).  This runs every step, so
         the usual cases (no slack dropper, or a few next to the pantograph) take a
         handful of array operations and scalar arithmetic.
         """
