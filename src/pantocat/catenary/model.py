@@ -512,6 +512,18 @@ class CatenaryModel:
             100 * (max(em["mm_per_N"]) - min(em["mm_per_N"])) / (max(em["mm_per_N"]) + min(em["mm_per_N"])))
         return out
 
+#: Initial dynamic displacement of every DOF [m]: 1e-200, 190 orders of magnitude below the
+#: round-off of any result, so no output changes, but far above the subnormal range
+#: (< 2.2e-308).  Without it the implicit solve's exponentially decaying tail ahead of the
+#: waves (S^-1 couples every node) crosses the subnormal range on a band of about 100 DOFs
+#: at each wave front, where x86 floating point falls to a microcode path ~100x slower: the
+#: banded solve and the [K | C] product of a 10-span run took 40 % longer in the steps with
+#: such fronts (benchmarks/bench_catenary.py).  The same practice as the anti-denormal
+#: offset of audio filters.  The background is a free vibration 1e-200 m in amplitude
+#: that the light Rayleigh damping keeps far above 1e-308 for any practical run length.
+UNDERFLOW_GUARD = 1e-200
+
+
 class CatenaryDynamics:
     """Time stepping of a :class:`CatenaryModel` about its static state.
 
@@ -526,7 +538,9 @@ class CatenaryDynamics:
         self.model = model
         self.scheme = Scheme.from_name(scheme, alpha)
         self.links = model.dropper_links()
-        self.integ = Integrator(model.M, model.C, model.K, dt, self.scheme, nonlinear=self.links)
+        # underflow guard: start from a uniform displacement far below round-off (see UNDERFLOW_GUARD)
+        q0 = np.full(model.M.shape[0], UNDERFLOW_GUARD)
+        self.integ = Integrator(model.M, model.C, model.K, dt, self.scheme, q0=q0, nonlinear=self.links)
 
     @property
     def t(self) -> float:
