@@ -48,6 +48,28 @@ from .errors import SolverError, ValidationError
 _ddot = blas.ddot
 _daxpy = blas.daxpy  # y += a x, in place
 
+
+def _gemm_rows(B_t: np.ndarray, X: np.ndarray, out: np.ndarray) -> None:
+    """out := B X for C-ordered row blocks X (k x n) and out (m x n), B_t = B^T Fortran-ordered.
+
+    BLAS dgemm on the transposed (Fortran-ordered) views writes ``out`` in place: one pass
+    over the state, no temporaries (``np.dot(B, X, out=out)`` is slower for these shapes).
+    """
+    blas.dgemm(1.0, X.T, B_t, c=out.T, overwrite_c=1)
+
+
+def _gemm_rows_checked() -> bool:
+    X, B = np.arange(8.0).reshape(2, 4), np.array([[1.0, 2.0], [3.0, 4.0], [5.0, 6.0]])
+    out = np.zeros((3, 4))
+    _gemm_rows(np.asfortranarray(B.T), X, out)
+    return bool(np.array_equal(out, B @ X))
+
+
+if not _gemm_rows_checked():  # pragma: no cover - a SciPy whose dgemm copied the output
+
+    def _gemm_rows(B_t, X, out):  # noqa: F811
+        np.dot(B_t.T, X, out=out)
+
 try:  # y += A x into a preallocated y (the public `A @ x` allocates; this is the hot loop)
     from scipy.sparse._sparsetools import csr_matvec as _sparsetools_csr_matvec
 
@@ -198,17 +220,19 @@ class Integrator:
         self.nonlinear = nonlinear
         self.t0 = float(t0)
         self.steps = 0
-        # State rows q, v, a plus a work row (the right-hand side, then a_{n+1}), updated in
-        # place: one step is a few BLAS calls without temporaries.
-        self._X = np.zeros((4, n))
+        # Two state buffers of six rows (-w_q, -w_v, q, v, a, work) used in turn: a step reads
+        # one and writes the next with a single BLAS product (see ``step``); the work row
+        # holds the right-hand side, then a_{n+1}.
+        self._Y = np.zeros((6, n))
+        self._Ynext = np.zeros((6, n))
+        self._w_ok = False  # rows 0-1 of _Y hold -w of its state (q, v, a)
         if q0 is not None:
-            self._X[0] = q0
+            self._Y[2] = q0
         if v0 is not None:
-            self._X[1] = v0
+            self._Y[3] = v0
         # [K | C] stacked: one sparse product per step gives K w_q + C w_v
         self._KC = sp.hstack([self.K, self.C], format="csr")
         self._KC.sort_indices()
-        self._w = np.zeros((2, n))
         self._f_prev_idx: tuple = ()  # sparse force of the previous step (index, value) pairs
         self._f_prev_val: tuple = ()
         self._dense_f_prev = None if f0 is None else np.array(f0, dtype=float)
@@ -223,12 +247,22 @@ class Integrator:
             r += f0
         if nonlinear is not None:
             r -= nonlinear.force(self.q)
-        self._X[2] = BandedSPD(self.M, "mass matrix").solve(r) if np.any(r) else 0.0
+        self._Y[4] = BandedSPD(self.M, "mass matrix").solve(r) if np.any(r) else 0.0
 
-    # state rows (views; assigning copies into the buffer)
-    q = property(lambda self: self._X[0], lambda self, v: self._X[0].__setitem__(slice(None), v))
-    v = property(lambda self: self._X[1], lambda self, v: self._X[1].__setitem__(slice(None), v))
-    a = property(lambda self: self._X[2], lambda self, v: self._X[2].__setitem__(slice(None), v))
+    # state rows: read-only views of the current buffer (assigning through the property
+    # copies into it); valid until the next step
+    def _row(self, i: int) -> np.ndarray:
+        view = self._Y[i]
+        view.flags.writeable = False
+        return view
+
+    def _set_row(self, i: int, value) -> None:
+        self._Y[i] = value
+        self._w_ok = False
+
+    q = property(lambda self: self._row(2), lambda self, v: self._set_row(2, v))
+    v = property(lambda self: self._row(3), lambda self, v: self._set_row(3, v))
+    a = property(lambda self: self._row(4), lambda self, v: self._set_row(4, v))
 
     # -- set-up -----------------------------------------------------------------------------------
     def set_dt(self, dt: float) -> None:
@@ -253,7 +287,11 @@ class Integrator:
         # -w = -[(1+al) q* - al q ; (1+al) v* - al v] as combinations of (q, v, a)
         self._Aw = -np.array([[1.0, (1.0 + al) * dt, (1.0 + al) * c1], [0.0, 1.0, (1.0 + al) * c2]])
         # new state (q, v, a)_{n+1} from (q, v, a, a_{n+1}), eqs. (3.53)/(3.64)
-        self._Cn = np.array([[1.0, dt, c1, be * dt * dt], [0.0, 1.0, c2, ga * dt], [0.0, 0.0, 0.0, 1.0]])
+        Cn = np.array([[1.0, dt, c1, be * dt * dt], [0.0, 1.0, c2, ga * dt], [0.0, 0.0, 0.0, 1.0]])
+        # one product gives the new state and the next step's -w from (q, v, a, a_{n+1}):
+        # rows (-w_q, -w_v, q, v, a)_{n+1} = [Aw Cn; Cn] (q, v, a, a_{n+1})_n
+        self._Bt = np.asfortranarray(np.vstack([self._Aw @ Cn, Cn]).T)
+        self._w_ok = False
         if self.nonlinear is not None:
             self.nonlinear.bind(self)
 
@@ -267,6 +305,12 @@ class Integrator:
         return self._S.solve(b)
 
     # -- stepping ---------------------------------------------------------------------------------
+    def _update_w(self) -> None:
+        """Rows 0-1: -w = -[(1+al) q* - al q ; (1+al) v* - al v] of the current state (if stale)."""
+        if not self._w_ok:
+            np.dot(self._Aw, self._Y[2:5], out=self._Y[0:2])
+            self._w_ok = True
+
     def step(self, f_idx=None, f_val=None, f_dense=None) -> None:
         """Advance one step with the external force at t_{n+1}.
 
@@ -279,12 +323,12 @@ class Integrator:
         the right-hand side one sparse product with [K | C], then one banded solve.
         """
         al = self.scheme.alpha
-        X = self._X
-        w = self._w
-        np.dot(self._Aw, X[:3], out=w)  # w = -[(1+al) q* - al q ; (1+al) v* - al v]
-        rhs = X[3]
+        Y = self._Y
+        if not self._w_ok:  # after set-up, set_dt or an assignment; else left by the last step
+            self._update_w()
+        rhs = Y[5]
         rhs.fill(0.0)
-        _csr_matvec(self._KC, w.reshape(-1), rhs)  # rhs = -(K w_q + C w_v)
+        _csr_matvec(self._KC, Y[0:2].reshape(-1), rhs)  # rhs = -(K w_q + C w_v)
         # external forces (1+al) f_{n+1} - al f_n
         if f_idx is not None:
             for i, fv in zip(f_idx, f_val):
@@ -296,6 +340,7 @@ class Integrator:
                 rhs[i] -= al * fv
             if self._dense_f_prev is not None:
                 rhs -= al * self._dense_f_prev
+        X = Y[2:6]  # (q, v, a, rhs)
         if self.nonlinear is not None:
             self.nonlinear.add_previous(rhs, al)
         self._S.solve_inplace(rhs)  # rhs := a_{n+1} of the linear step
@@ -303,16 +348,12 @@ class Integrator:
             self.nonlinear.correct(X, rhs)  # in place: slack-dropper correction
         if not math.isfinite(_ddot(rhs, rhs)):
             raise SolverError(f"non-finite state at t = {self.t + self.dt:.6g} s")
-        # correctors (3.53)/(3.64) in place (one state buffer: the step's working set stays
-        # small enough for the cache): q += dt v + c1 a + beta dt^2 a+, v += c2 a + gamma dt a+
-        q, v, a = X[0], X[1], X[2]
-        cn = self._Cn
-        _daxpy(v, q, a=cn[0, 1])
-        _daxpy(a, q, a=cn[0, 2])
-        _daxpy(rhs, q, a=cn[0, 3])
-        _daxpy(a, v, a=cn[1, 2])
-        _daxpy(rhs, v, a=cn[1, 3])
-        a[:] = rhs
+        # correctors (3.53)/(3.64) and the next step's -w in one BLAS product into the other
+        # buffer: rows (-w_q, -w_v, q, v, a)_{n+1} = B (q, v, a, a_{n+1})_n, B = [Aw Cn; Cn]
+        Z = self._Ynext
+        _gemm_rows(self._Bt, X, Z[0:5])
+        self._Y, self._Ynext = Z, Y
+        self._w_ok = True
         if f_idx is None:
             self._f_prev_idx, self._f_prev_val = (), ()
         else:
@@ -324,10 +365,12 @@ class Integrator:
     # -- state ------------------------------------------------------------------------------------
     def get_state(self) -> dict:
         """Whole integrator state, copied (for FMU get/set state)."""
+        self._update_w()  # the next step's -w is part of the state (bitwise restarts)
         st = {
-            "q": self._X[0].copy(),
-            "v": self._X[1].copy(),
-            "a": self._X[2].copy(),
+            "w": self._Y[0:2].copy(),
+            "q": self._Y[2].copy(),
+            "v": self._Y[3].copy(),
+            "a": self._Y[4].copy(),
             "f_prev_idx": np.array(self._f_prev_idx, dtype=np.intp),
             "f_prev_val": np.array(self._f_prev_val, dtype=float),
             "f_prev_dense": None if self._dense_f_prev is None else self._dense_f_prev.copy(),
@@ -342,9 +385,15 @@ class Integrator:
 
     def set_state(self, st: dict) -> None:
         self.set_dt(st["dt"])  # factorization (cached); time restored below
-        self._X[0] = st["q"]
-        self._X[1] = st["v"]
-        self._X[2] = st["a"]
+        self._Y[2] = st["q"]
+        self._Y[3] = st["v"]
+        self._Y[4] = st["a"]
+        w = st.get("w")
+        if w is not None and np.shape(w) == (2, self.n):
+            self._Y[0:2] = w
+            self._w_ok = True
+        else:
+            self._w_ok = False
         self._f_prev_idx = tuple(int(i) for i in st["f_prev_idx"])
         self._f_prev_val = tuple(float(f) for f in st["f_prev_val"])
         fd = st.get("f_prev_dense")
