@@ -363,6 +363,8 @@ class PantocatSlave(Fmi2Slave):
         self._checks: dict[str, Callable[[Any], str | None]] = {}
         self._pending: dict[str, str] = {}
         self._last: dict[int, Any] = {}
+        self._get_plans: dict[tuple, list] = {}  # see _get
+        self._last_out: dict[tuple, list] = {}
         self._failed: str | None = None
         self._initialized = False
         self._time = 0.0
@@ -671,17 +673,37 @@ class PantocatSlave(Fmi2Slave):
 
     # -------------------------------------------------------------- getters/setters
     def _last_good(self, vr: int, getter_name: str = "get_real") -> Any:
+        for (_, vrs), out in reversed(self._last_out.items()):  # most recent read first
+            if vr in vrs:
+                return out[vrs.index(vr)]
         if vr in self._last:
             return self._last[vr]
         return {"get_real": 0.0, "get_integer": 0, "get_boolean": False}.get(getter_name, "")
 
     def _remember_all(self) -> None:
+        self._last_out.clear()
         for name, m in self._meta.items():
             self._last[m["vr"]] = self.v[name]
 
     def _get(self, vrs, cls, conv, getter_name):
+        # Per-step path: a master reads the same list of variables every step, so the checked
+        # variable list is cached per (type, value references); the values are read through
+        # ``var.getter`` at call time (getters may be replaced at initialization).  Any failure
+        # falls back to the per-variable path below, which logs and returns the last good value.
+        key = (cls, tuple(vrs))
+        plan = self._get_plans.get(key)
+        if plan is not None:
+            try:
+                out = [conv(var.getter()) for var in plan]
+                last_out = self._last_out
+                last_out.pop(key, None)  # keep the most recent read last (see _last_good)
+                last_out[key] = out
+                return out
+            except Exception:  # noqa: BLE001 - diagnosed by the per-variable path
+                pass
         out = []
         last = self._last
+        ok = True
         for vr in vrs:
             try:
                 var = self.vars[vr]
@@ -691,10 +713,18 @@ class PantocatSlave(Fmi2Slave):
                 value = conv(var.getter())
                 last[vr] = value
             except Exception as exc:  # noqa: BLE001
+                ok = False
                 self.log(f"{self.instance_name}: {getter_name}({vr}) failed: {_describe(exc)}; "
                          "returning the last good value", Fmi2Status.error)
                 value = self._last_good(vr, getter_name)
             out.append(value)
+        if ok:
+            if len(self._get_plans) > 256:  # a master reading ever new lists: stay bounded
+                self._get_plans.clear()
+                self._last_out.clear()
+            self._get_plans.setdefault(key, [self.vars[vr] for vr in vrs])
+            self._last_out.pop(key, None)
+            self._last_out[key] = out
         return out
 
     def get_real(self, vrs):
