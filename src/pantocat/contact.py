@@ -22,6 +22,8 @@ DEFAULT_KC = 50e3
 
 __all__ = ["DEFAULT_KC", "contact_force"]
 
+_REAL = (float, int)  # Python scalars and np.float64 (a float subclass)
+
 
 def contact_force(z_head, z_wire, v_head=0.0, v_wire=0.0, kc=DEFAULT_KC, dc=0.0):
     """Unilateral penalty contact force between pantograph head and contact wire.
@@ -46,6 +48,12 @@ def contact_force(z_head, z_wire, v_head=0.0, v_wire=0.0, kc=DEFAULT_KC, dc=0.0)
         broadcast shape.  The law is unilateral: a negative linear force (the
         wire would have to pull the head) is clipped to 0 = loss of contact.
     """
+    if (isinstance(z_head, _REAL) and isinstance(z_wire, _REAL) and isinstance(v_head, _REAL)
+            and isinstance(v_wire, _REAL) and isinstance(kc, _REAL) and isinstance(dc, _REAL)):
+        # scalar fast path (the per-step call of the FMUs): the same formula without arrays
+        # (NaN propagates as in np.maximum)
+        f = float(kc * (z_head - z_wire) + dc * (v_head - v_wire))
+        return 0.0 if f < 0.0 else f
     f = np.asarray(kc, dtype=float) * (np.asarray(z_head, dtype=float) - np.asarray(z_wire, dtype=float)) \
         + np.asarray(dc, dtype=float) * (np.asarray(v_head, dtype=float) - np.asarray(v_wire, dtype=float))
     f = np.maximum(f, 0.0)

@@ -374,6 +374,7 @@ class PantographModel:
         self._tcache = {}
         self._z = z
         self._v = np.zeros(self._n)
+        self._y = np.empty(2 * self._n + 5)
         self._zw = zw
         self._vw = vw
         self._t = 0.0
@@ -401,9 +402,12 @@ class PantographModel:
             u = (zw, vw, 1.0, 0.0, 0.0)
         else:  # linear from the previous (start-of-step) input to the new one
             u = (self._zw, self._vw, 1.0, (zw - self._zw) / dt, (vw - self._vw) / dt)
-        y = np.concatenate([self._z, self._v, u])
-        xn = self._transition(dt, True) @ y
         n = self._n
+        y = self._y  # [z, v, u] in a preallocated buffer
+        y[:n] = self._z
+        y[n:2 * n] = self._v
+        y[2 * n:] = u
+        xn = self._transition(dt, True) @ y
         contact = True
         if self.unilateral and self.kc * (xn[n - 1] - zw) + self.dc * (xn[2 * n - 1] - vw) < 0.0:
             xn = self._transition(dt, False) @ y
