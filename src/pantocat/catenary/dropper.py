@@ -39,6 +39,7 @@ from ..errors import SolverError
 from ..integrators import _csr_matvec
 
 _daxpy = blas.daxpy
+_dcopy = blas.dcopy
 _dgesv = lapack.dgesv
 
 
@@ -118,6 +119,10 @@ class TensionOnlyLinks:
         c = (1.0 + integ.scheme.alpha) * integ.scheme.beta * integ.dt**2
         self._H = np.asfortranarray(c * self.k[:, None] * G)
         self._Hd = np.diag(self._H).copy()
+        self._Hd_list = self._Hd.tolist()
+        self._Hcols = [np.ascontiguousarray(self._H[:, j]) for j in range(nd)]
+        self._Hl = self._H.tolist()
+        self._wbuf = np.empty(nd)
         self._alpha = integ.scheme.alpha
         # q_{n+1} = q + dt v + dt^2 (1/2 - beta) a + beta dt^2 a_lin  (rows of X)
         c4 = np.concatenate([integ.cq, [integ.scheme.beta * integ.dt**2]])
@@ -146,64 +151,100 @@ class TensionOnlyLinks:
         the usual cases (no slack dropper, or a few next to the pantograph) take a
         handful of array operations and scalar arithmetic.
         """
+        # Measured: right after the step's large BLAS calls, NumPy's reductions and index
+        # functions on these ~100-element arrays run cold (several us each), while BLAS
+        # calls and Python list operations stay fast; the decisions below use the latter.
         w_lin = self._w
-        w_lin[:] = self.T0
+        _dcopy(self.T0, w_lin)
         _csr_matvec(self._W, X.reshape(-1), w_lin)  # would-be tensions of the linear step
-        if w_lin.min() >= 0.0:
+        wl = w_lin.tolist()
+        if min(wl) >= 0.0:  # all taut (the usual step away from the pantograph)
             if self._active:
-                self.z = np.zeros(self.nd)
-                self._active = ()
+                self._apply((), ())
             self.iterations = 0
             return
-        H, Hd = self._H, self._Hd
-        A = (w_lin < 0.0).nonzero()[0].tolist()
+        A = [i for i, wi in enumerate(wl) if wi < 0.0]
+        if len(A) == 1:
+            # the common slack step: one dropper.  z_j = -w_j / (1 - H_jj); accepted when no
+            # other link then turns slack (w_j = -z_j < 0 by construction)
+            j = A[0]
+            zj = -wl[j] / (1.0 - self._Hd_list[j])
+            w = self._wbuf
+            _dcopy(w_lin, w)
+            _daxpy(self._Hcols[j], w, a=-zj)  # w = w_lin - z_j H[:, j]
+            w[j] = 0.0
+            if min(w.tolist()) >= 0.0:
+                self.iterations = 1
+                self.total_iterations += 1
+                self._apply((j,), (zj,), a_lin)
+                return
+        active, z_active, iterations = self._active_set(w_lin, wl, A)
+        self.iterations = iterations
+        self.total_iterations += iterations
+        self._apply(active, z_active, a_lin)
+
+    def _active_set(self, w_lin: np.ndarray, wl: list, A: list):
+        """Active-set (semi-smooth Newton) iteration from the slack guess ``A``.
+
+        Returns the slack links, their corrections z > 0 and the number of iterations.
+        The sets are a few links next to the pantograph: the small dense system
+        ``(I - H_AA) z_A = -w_lin,A`` is formed from Python lists and solved by LAPACK
+        (closed form for one or two links); ``w = w_lin - H[:, A] z_A`` is |A| BLAS updates.
+        """
+        Hl, Hcols, w = self._Hl, self._Hcols, self._wbuf
         seen = set()
         for iteration in range(1, self.max_iterations + 1):
-            if len(A) == 1:
-                j = A[0]
-                zA = [-w_lin[j] / (1.0 - Hd[j])]
-                w = w_lin - zA[0] * H[:, j]
+            m = len(A)
+            b = [-wl[j] for j in A]
+            if m == 1:
+                zA = [b[0] / (1.0 - Hl[A[0]][A[0]])]
+            elif m == 2:
+                i, j = A
+                a11, a12, a21, a22 = 1.0 - Hl[i][i], -Hl[i][j], -Hl[j][i], 1.0 - Hl[j][j]
+                det = a11 * a22 - a12 * a21
+                if det == 0.0:  # pragma: no cover - I - H_AA is an M-matrix-like SPD block
+                    raise SolverError("dropper slack system singular (2 x 2 block)")
+                zA = [(b[0] * a22 - a12 * b[1]) / det, (a11 * b[1] - a21 * b[0]) / det]
             else:
-                Mat = np.eye(len(A)) - H[np.ix_(A, A)]
-                lu, piv, zA, info = _dgesv(Mat, -w_lin[A], overwrite_a=1, overwrite_b=1)
+                Mat = np.array([[(r == c) - Hl[r][c] for c in A] for r in A])
+                lu, piv, z, info = _dgesv(Mat, np.array(b), overwrite_a=1, overwrite_b=1)
                 if info != 0:  # pragma: no cover - I - H_AA is an M-matrix-like SPD block
                     raise SolverError(f"dropper slack system singular (LAPACK dgesv info={info})")
-                w = w_lin - H[:, A] @ zA
-                zA = zA.tolist()
+                zA = z.tolist()
+            _dcopy(w_lin, w)
+            for j, zj in zip(A, zA):
+                _daxpy(Hcols[j], w, a=-zj)  # w = w_lin - H[:, A] z_A
             # complementarity: slack links have z > 0 (and w = -z < 0); taut links have w >= 0
             in_A = set(A)
             new = [j for j, zj in zip(A, zA) if zj > 0.0]
-            new += [j for j in (w < 0.0).nonzero()[0].tolist() if j not in in_A]
+            new += [i for i, wi in enumerate(w.tolist()) if wi < 0.0 and i not in in_A]
             new.sort()
             if new == A:
-                break
+                return tuple(A), tuple(zA), iteration
             key = tuple(new)
             if key in seen:  # cycling: accept the union (never observed; guarded)
                 new = sorted(set(new) | in_A)
             seen.add(key)
             A = new
             if not A:
-                zA = []
-                break
-        else:
-            raise SolverError("dropper active-set iteration did not converge")
-        self.iterations = iteration
-        self.total_iterations += iteration
-        z = np.zeros(self.nd)
-        active = []
+                return (), (), iteration
+        raise SolverError("dropper active-set iteration did not converge")
+
+    def _apply(self, active: tuple, z_active: tuple, a_lin: np.ndarray | None = None) -> None:
+        """Store the slack corrections (``z`` updated in place) and apply a -= (1+alpha) P_A z_A."""
+        z = self.z
+        for j in self._active:
+            z[j] = 0.0
         f = -(1.0 + self._alpha)
-        for j, zj in zip(A, zA):
-            if zj > 0.0:
-                z[j] = zj
-                active.append(j)
-                lo, hi, col = self._P[j]
-                _daxpy(col, a_lin[lo:hi], a=f * zj)  # a -= (1+alpha) P_j z_j (in place on the view)
-        self.z = z
-        self._active = tuple(active)
+        for j, zj in zip(active, z_active):
+            z[j] = zj
+            lo, hi, col = self._P[j]
+            _daxpy(col, a_lin[lo:hi], a=f * zj)  # a -= (1+alpha) P_j z_j (in place on the view)
+        self._active = active
 
     def get_state(self) -> dict:
         return {"z": self.z.copy()}
 
     def set_state(self, st: dict) -> None:
-        self.z = np.array(st["z"], dtype=float)
+        self.z[:] = np.asarray(st["z"], dtype=float)
         self._active = tuple(np.flatnonzero(self.z > 0.0).tolist())
