@@ -226,6 +226,7 @@ class Integrator:
         self._Y = np.zeros((6, n))
         self._Ynext = np.zeros((6, n))
         self._w_ok = False  # rows 0-1 of _Y hold -w of its state (q, v, a)
+        self._views: dict[int, list] = {}  # read-only row views per buffer (see _row)
         if q0 is not None:
             self._Y[2] = q0
         if v0 is not None:
@@ -252,9 +253,12 @@ class Integrator:
     # state rows: read-only views of the current buffer (assigning through the property
     # copies into it); valid until the next step
     def _row(self, i: int) -> np.ndarray:
-        view = self._Y[i]
-        view.flags.writeable = False
-        return view
+        views = self._views.get(id(self._Y))
+        if views is None:  # once per buffer: read-only views of its rows
+            views = self._views[id(self._Y)] = [self._Y[k] for k in range(6)]
+            for view in views:
+                view.flags.writeable = False
+        return views[i]
 
     def _set_row(self, i: int, value) -> None:
         self._Y[i] = value

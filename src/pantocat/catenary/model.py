@@ -16,6 +16,7 @@ from __future__ import annotations
 import bisect
 import math
 from typing import NamedTuple
+from operator import mul as _mul
 
 import numpy as np
 import scipy.sparse as sp
@@ -572,12 +573,10 @@ class CatenaryDynamics:
 
     def height_at(self, p: Point) -> float:
         """Contact-wire height (static + dynamic) at a prepared point."""
-        q = self.integ.q
-        return p.z_static + sum(Nk * q[i] for i, Nk in zip(p.idx, p.N))
+        return p.z_static + sum(map(_mul, p.N, map(self.integ.q.item, p.idx)))
 
     def velocity_at(self, p: Point) -> float:
-        v = self.integ.v
-        return float(sum(Nk * v[i] for i, Nk in zip(p.idx, p.N)))
+        return float(sum(map(_mul, p.N, map(self.integ.v.item, p.idx))))
 
     def wire_height(self, x):
         """Contact-wire height at x: static geometry + dynamic displacement [m]."""
@@ -591,6 +590,10 @@ class CatenaryDynamics:
 
     def wire_acceleration(self, x):
         return self.model.interpolate(self.integ.a, x)
+
+    def max_displacement(self, dofs: list[int]) -> float:
+        """Largest dynamic displacement over a few reduced DOFs (a list of ints; per-step path)."""
+        return float(max(map(self.integ.q.item, dofs)))
 
     def support_uplift(self) -> np.ndarray:
         """Dynamic contact-wire uplift at every support [m] (0 at fixed ends)."""

@@ -167,7 +167,7 @@ class Catenary(PantocatSlave):
         xs, xe = self.v["section_start"], self.v["section_end"]
         sel = self.model.analysis_supports(None if xs < 0 else xs, None if xe < 0 else xe)
         red = self.model.support_cw_red[sel]
-        self._uplift_idx = red[red >= 0]  # reduced z DOFs of the analysed supports
+        self._uplift_idx = red[red >= 0].tolist()  # reduced z DOFs of the analysed supports
         self._probes = [self.model.point(self.v[n]) for n in self.names("probe_x")]
         # probe outputs are evaluated when a master first reads one of them after a step,
         # all together (one small product), and cached until the next step
@@ -185,32 +185,38 @@ class Catenary(PantocatSlave):
     def on_step(self, t, h):
         v = self.v
         dx = v["speed"] * (t + h - self._start_time)
-        xs = [v[name] + dx for name in self._x0n]
-        for i, x in enumerate(xs):
-            if not self._lo <= x <= self._hi:
-                from ..errors import ValidationError
-
-                raise ValidationError([f"{self._xn[i]}: the pantograph left the modelled line "
-                                       f"[{self._lo:g}, {self._hi:g}] m at "
-                                       f"t = {t + h:g} s (x = {x:g} m)"], "Catenary")
         sim = self.sim
-        if h != sim.dt and not math.isclose(sim.dt, h, rel_tol=1e-12, abs_tol=0.0):
+        if h != sim.integ.dt and not math.isclose(sim.integ.dt, h, rel_tol=1e-12, abs_tol=0.0):
             sim.set_dt(h)
-        if len(xs) == 1:
-            points = [self.model.point(xs[0])]
-            sim.step_point(points[0], v[self._Fn[0]])
+        if self.n_pantographs == 1:  # the per-step path of the usual single-pantograph FMU
+            x = v[self._x0n[0]] + dx
+            self._check_on_line(0, x, t + h)
+            point = self.model.point(x)
+            sim.step_point(point, v[self._Fn[0]])
+            xs, points = (x,), (point,)
         else:
+            xs = [v[name] + dx for name in self._x0n]
+            for i, x in enumerate(xs):
+                self._check_on_line(i, x, t + h)
             points = [self.model.point(x) for x in xs]
             idx, val = [], []
             for pt, F in zip(points, self._Fn):
                 idx += pt.idx
                 val += [Nk * v[F] for Nk in pt.N]
             sim.integ.step(idx, val)
-        if len(self._uplift_idx):
-            u = float(sim.integ.q[self._uplift_idx].max())
+        if self._uplift_idx:
+            u = sim.max_displacement(self._uplift_idx)
             if u > v["uplift_max"]:
                 v["uplift_max"] = u
         self._publish(xs, points)
+
+    def _check_on_line(self, i, x, t):
+        if not self._lo <= x <= self._hi:
+            from ..errors import ValidationError
+
+            raise ValidationError([f"{self._xn[i]}: the pantograph left the modelled line "
+                                   f"[{self._lo:g}, {self._hi:g}] m at t = {t:g} s (x = {x:g} m)"],
+                                  "Catenary")
 
     def _probe_values(self):
         """Heights and velocities at the probes for the current state (cached per step)."""
@@ -227,10 +233,10 @@ class Catenary(PantocatSlave):
             points = [self.model.point(x) for x in xs]
         v = self.v
         self._probe_cache = None
-        for x, pt, xn, zn, vn in zip(xs, points, self._xn, self._zn, self._vn):
-            v[xn] = float(x)
-            v[zn] = sim.height_at(pt)
-            v[vn] = sim.velocity_at(pt)
+        for i, (x, pt) in enumerate(zip(xs, points)):
+            v[self._xn[i]] = float(x)
+            v[self._zn[i]] = sim.height_at(pt)
+            v[self._vn[i]] = sim.velocity_at(pt)
 
     # ------------------------------------------------------------------ state
     def _state_extra(self):
