@@ -7,10 +7,12 @@ Run::
 Reference model (EN 50318 reconstruction), >= 10 spans, elements <= 0.25 m,
 dt = 1 ms, a constant 169 N moving at 320 km/h over the line, stepped through
 ``Catenary.fmu`` by fmpy's ``FMU2Slave`` (set F_contact, doStep, get z_wire,
-v_wire: what an FMI master does each step).
+v_wire: what an FMI master does each step; through the FMI functions fmpy loaded, with
+preallocated argument buffers, as pantocat's orchestrator does).
 
-Printed, all measured in the same run (each the best of ``--repeat`` runs, default 3:
-this VM's timings vary by up to 25 % from run to run):
+Printed, all measured in the same run (each the best of ``--repeat`` rounds, default 3,
+the three measurements interleaved round by round: this VM's timings vary by up to 25 %
+from run to run):
 
 * DOFs, steps, wall time, simulated time / wall time;
 * the lower bound: the bare factorized solve plus the right-hand-side products
@@ -37,14 +39,25 @@ sys.path.insert(0, str(ROOT))
 
 
 def lower_bound(sim, steps: int, repeat: int = 3) -> float:
-    """Wall time of `steps` bare solves + RHS products with the run's own matrices (best of repeat)."""
+    """Wall time of `steps` bare solves + RHS products with the run's own matrices (best of repeat).
+
+    The same kernels as the step, in place on preallocated vectors (no allocation, no
+    Python-level sparse dispatch): the [K | C] product into the right-hand side, then the
+    banded Cholesky back-substitution.
+    """
+    from pantocat.integrators import _csr_matvec
+
     integ = sim.integ
     w = np.random.default_rng(0).standard_normal(2 * integ.n)
+    rhs = np.zeros(integ.n)
+    KC, S = integ._KC, integ._S
     best = np.inf
     for _ in range(repeat):
         t0 = time.perf_counter()
         for _ in range(steps):
-            integ._S.solve(integ._KC @ w)
+            rhs.fill(0.0)
+            _csr_matvec(KC, w, rhs)
+            S.solve_inplace(rhs)
         best = min(best, time.perf_counter() - t0)
     return best
 
@@ -58,38 +71,34 @@ def print_table(title: str, rows) -> None:
 
 
 def run_fmu(fmu_path: Path, spans: int, element: float, dt: float, speed: float, force: float, x0: float, n_steps: int):
-    from fmpy import extract, read_model_description
-    from fmpy.fmi2 import FMU2Slave
-
-    md = read_model_description(str(fmu_path))
-    vr = {v.name: v.valueReference for v in md.modelVariables}
-    unzip = extract(str(fmu_path))
-    fmu = FMU2Slave(guid=md.guid, unzipDirectory=unzip, modelIdentifier=md.coSimulation.modelIdentifier,
-                    instanceName="catenary")
-    cfg = ROOT / "benchmarks" / f"_bench_{spans}spans.toml"
+    """Step Catenary.fmu with fmpy the way pantocat's own master does (FmuSlave: fmpy's
+    FMU2Slave with a collecting logger; RealPort: its fmi2SetReal/fmi2GetReal with
+    preallocated buffers): set F_contact, doStep, get z_wire and v_wire, every step."""
     from pantocat.catenary import reference_data
+    from pantocat.cosim.orchestrator import FmuSlave
     from pantocat.tomlio import to_toml
 
+    cfg = ROOT / "benchmarks" / f"_bench_{spans}spans.toml"
     data = reference_data()
     data["layout"]["n_spans"] = spans
     cfg.write_text(to_toml(data))
-    fmu.instantiate()
-    fmu.setupExperiment(startTime=0.0)
-    fmu.setString([vr["config"]], [str(cfg)])
-    fmu.setReal([vr["speed"], vr["x0"], vr["element_length"]], [speed, x0, element])
-    fmu.enterInitializationMode()
-    fmu.exitInitializationMode()
-    vF, out = [vr["F_contact"]], [vr["z_wire"], vr["v_wire"]]
-    z = np.empty(n_steps)
-    t0 = time.perf_counter()
-    for n in range(n_steps):
-        fmu.setReal(vF, [force])
-        fmu.doStep(currentCommunicationPoint=n * dt, communicationStepSize=dt)
-        z[n] = fmu.getReal(out)[0]
-    wall = time.perf_counter() - t0
-    fmu.terminate()
-    fmu.freeInstance()
-    cfg.unlink()
+    cat = FmuSlave(fmu_path, "catenary")
+    try:
+        cat.fmu.setupExperiment(startTime=0.0)
+        cat.set({"config": str(cfg), "speed": speed, "x0": x0, "element_length": element})
+        cat.fmu.enterInitializationMode()
+        cat.fmu.exitInitializationMode()
+        f_in, out = cat.real_port(["F_contact"]), cat.real_port(["z_wire", "v_wire"])
+        z = np.empty(n_steps)
+        t0 = time.perf_counter()
+        for n in range(n_steps):
+            f_in.set(force)
+            cat.do_step(n * dt, dt)
+            z[n] = out.get()[0]
+        wall = time.perf_counter() - t0
+    finally:
+        cat.close()
+        cfg.unlink()
     return wall, z
 
 
@@ -112,10 +121,12 @@ def main(argv=None) -> int:
     n_steps = int((length - 55.0 - x0) / speed / args.dt)
 
     fmu = build(["Catenary"])["Catenary"]
-    # in-process solver (same model, no FMI), for the overhead split
+    # the three measurements are interleaved, round by round, so that a slow phase of this
+    # shared VM hits them alike; each reports its best round
     model = CatenaryModel(reference_description(n_spans=args.spans), element_length=args.element)
-    wall_core = np.inf
+    wall_core = wall_fmu = wall_lb = np.inf
     for _ in range(args.repeat):
+        # in-process solver (same model, no FMI), for the overhead split
         sim = model.dynamics(args.dt)
         t0 = time.perf_counter()
         for n in range(n_steps):
@@ -124,13 +135,10 @@ def main(argv=None) -> int:
             sim.height_at(p)
             sim.velocity_at(p)
         wall_core = min(wall_core, time.perf_counter() - t0)
-    z_core = sim.height_at(model.point(x0 + speed * n_steps * args.dt))
-
-    wall_fmu = np.inf
-    for _ in range(args.repeat):
+        z_core = sim.height_at(model.point(x0 + speed * n_steps * args.dt))
         w, z_fmu = run_fmu(fmu, args.spans, args.element, args.dt, speed, args.force, x0, n_steps)
         wall_fmu = min(wall_fmu, w)
-    wall_lb = lower_bound(sim, n_steps, repeat=args.repeat)
+        wall_lb = min(wall_lb, lower_bound(sim, n_steps, repeat=1))
 
     sim_time = n_steps * args.dt
     rows = [

@@ -11,7 +11,7 @@ right-hand-side products of one step, times the number of steps (the
 pantograph's own step is a 2N x 2N matrix product, negligible beside it).
 
 Printed: steps, wall time, simulated / wall time, co-simulation / lower bound (each
-timing the best of 3 runs).
+timing the best of 3 rounds, the two measurements interleaved round by round).
 Targets (issue: co-simulation benchmark): >= 2 x real time, <= 1.5 x lower bound.
 """
 
@@ -37,20 +37,19 @@ def main(argv=None) -> int:
     from pantocat.cosim import run_scenario
     from pantocat.scenario import load_scenario
 
-    repeat = 3  # the best of 3 runs is reported (this VM's timings vary by up to 25 %)
+    repeat = 3  # best of 3 rounds, co-simulation and lower bound interleaved (VM timings vary ~25 %)
     sc = load_scenario(path)
     fmus = build()
-    wall = np.inf
-    for _ in range(repeat):
-        result = run_scenario(sc, fmus=fmus, progress=False)
-        wall = min(wall, result.wall_time)
-    steps = result.n_steps
-
     cfg = load_description(sc.catenary.config or None)
     desc = cfg.replace(n_spans=sc.catenary.n_spans) if sc.catenary.n_spans else cfg
     model = CatenaryModel(desc, element_length=sc.catenary.element_length)
     sim = model.dynamics(sc.run.dt, scheme=sc.catenary.scheme, alpha=sc.catenary.alpha)
-    wall_lb = lower_bound(sim, steps, repeat=repeat)
+    wall = wall_lb = np.inf
+    for _ in range(repeat):
+        result = run_scenario(sc, fmus=fmus, progress=False)
+        wall = min(wall, result.wall_time)
+        wall_lb = min(wall_lb, lower_bound(sim, result.n_steps, repeat=1))
+    steps = result.n_steps
     sim_time = steps * sc.run.dt
     evals = int(result.iterations[1:].sum())
 
