@@ -59,7 +59,6 @@ from __future__ import annotations
 
 import math
 
-import numpy as np
 
 from pythonfmu.default_experiment import DefaultExperiment
 
@@ -170,10 +169,7 @@ class Catenary(PantocatSlave):
         self._uplift_idx = red[red >= 0].tolist()  # reduced z DOFs of the analysed supports
         self._probes = [self.model.point(self.v[n]) for n in self.names("probe_x")]
         # probe outputs are evaluated when a master first reads one of them after a step,
-        # all together (one small product), and cached until the next step
-        self._probe_idx = np.array([list(p.idx) + [0] * (4 - len(p.idx)) for p in self._probes], dtype=np.intp)
-        self._probe_N = np.array([list(p.N) + [0.0] * (4 - len(p.N)) for p in self._probes])
-        self._probe_z0 = np.array([p.z_static for p in self._probes])
+        # all together, and cached until the next step
         self._probe_cache = None
         for i in range(len(self._probes)):
             self.vars[self._meta[f"probe_z[{i + 1}]"]["vr"]].getter = lambda i=i: self._probe_values()[0][i]
@@ -221,10 +217,9 @@ class Catenary(PantocatSlave):
     def _probe_values(self):
         """Heights and velocities at the probes for the current state (cached per step)."""
         if self._probe_cache is None:
-            integ = self.sim.integ
-            z = self._probe_z0 + np.einsum("ij,ij->i", self._probe_N, integ.q[self._probe_idx])
-            v = np.einsum("ij,ij->i", self._probe_N, integ.v[self._probe_idx])
-            self._probe_cache = (z.tolist(), v.tolist())
+            sim = self.sim
+            self._probe_cache = ([sim.height_at(p) for p in self._probes],
+                                 [sim.velocity_at(p) for p in self._probes])
         return self._probe_cache
 
     def _publish(self, xs, points=None):
