@@ -42,6 +42,7 @@ preload of the chain springs, ``e_1 F0`` the external uplift force.
 from __future__ import annotations
 
 import math
+from operator import mul as _mul
 from dataclasses import dataclass
 
 import numpy as np
@@ -274,6 +275,7 @@ class PantographModel:
         self._en = en
         self._cache: dict[tuple[float, bool], tuple[np.ndarray, np.ndarray]] = {}
         self._tcache: dict[tuple[float, bool], np.ndarray] = {}
+        self._trows: dict[tuple[float, bool], list] = {}
         self.initialize(0.0)
 
     # ------------------------------------------------------------------ set-up
@@ -334,8 +336,20 @@ class PantographModel:
             T = np.hstack([phi, gam0[:, :2], (gam0[:, 2:] @ self._g)[:, None], gam1[:, :2]])
             if len(self._tcache) > 64:
                 self._tcache.clear()
+                self._trows.clear()
             self._tcache[key] = T
         return T
+
+    def _transition_rows(self, dt: float, contact: bool) -> list:
+        """:meth:`_transition` as a list of rows of Python floats (cached alongside it)."""
+        key = (dt, contact)
+        rows = self._trows.get(key)
+        if rows is None:
+            rows = self._transition(dt, contact).tolist()
+            if len(self._trows) > 64:
+                self._trows.clear()
+            self._trows[key] = rows
+        return rows
 
     def initialize(self, z_wire0: float, v_wire0: float = 0.0) -> None:
         """Put the pantograph in static equilibrium pressed with ``F0`` on a wire at ``z_wire0``.
@@ -372,9 +386,8 @@ class PantographModel:
             raise SolverError(f"static equilibrium gives contact force {f} N instead of F0 = {F0} N")
         self._g = g
         self._tcache = {}
-        self._z = z
-        self._v = np.zeros(self._n)
-        self._y = np.empty(2 * self._n + 5)
+        self._trows = {}
+        self._x = [float(zi) for zi in z] + [0.0] * self._n  # state (z, v) as Python floats
         self._zw = zw
         self._vw = vw
         self._t = 0.0
@@ -403,19 +416,17 @@ class PantographModel:
         else:  # linear from the previous (start-of-step) input to the new one
             u = (self._zw, self._vw, 1.0, (zw - self._zw) / dt, (vw - self._vw) / dt)
         n = self._n
-        y = self._y  # [z, v, u] in a preallocated buffer
-        y[:n] = self._z
-        y[n:2 * n] = self._v
-        y[2 * n:] = u
-        xn = self._transition(dt, True) @ y
+        # the 2N x (2N + 5) product in Python floats: for these few numbers it beats NumPy's
+        # call overhead, which runs cold next to a large FE catenary step (measured)
+        y = self._x + list(u)
+        xn = [sum(map(_mul, row, y)) for row in self._transition_rows(dt, True)]
         contact = True
         if self.unilateral and self.kc * (xn[n - 1] - zw) + self.dc * (xn[2 * n - 1] - vw) < 0.0:
-            xn = self._transition(dt, False) @ y
+            xn = [sum(map(_mul, row, y)) for row in self._transition_rows(dt, False)]
             contact = False
-        if not math.isfinite(xn.sum()):
+        if not math.isfinite(sum(xn)):
             raise SolverError(f"non-finite pantograph state at t = {self._t + dt} s")
-        self._z = xn[:n]
-        self._v = xn[n:]
+        self._x = xn
         self._zw, self._vw = zw, vw
         self._t += dt
         self.in_contact = contact
@@ -426,22 +437,22 @@ class PantographModel:
     @property
     def z(self) -> np.ndarray:
         """Heights of masses 1..N [m] (copy; coordinates as in the module docstring)."""
-        return self._z.copy()
+        return np.array(self._x[:self._n])
 
     @property
     def v(self) -> np.ndarray:
         """Vertical velocities of masses 1..N [m/s] (copy)."""
-        return self._v.copy()
+        return np.array(self._x[self._n:])
 
     @property
     def z_head(self) -> float:
         """Absolute head height [m]."""
-        return float(self._z[-1])
+        return self._x[self._n - 1]
 
     @property
     def v_head(self) -> float:
         """Head vertical velocity [m/s]."""
-        return float(self._v[-1])
+        return self._x[-1]
 
     @property
     def t(self) -> float:
@@ -452,15 +463,15 @@ class PantographModel:
     def F_contact(self) -> float:
         """Contact force [N] from :func:`pantocat.contact.contact_force` (head state, last wire input)."""
         if not self.unilateral:  # verification mode: linear (signed) spring force
-            return float(self.kc * (self._z[-1] - self._zw) + self.dc * (self._v[-1] - self._vw))
-        return contact_force(self._z[-1], self._zw, self._v[-1], self._vw, self.kc, self.dc)
+            return float(self.kc * (self._x[self._n - 1] - self._zw) + self.dc * (self._x[-1] - self._vw))
+        return contact_force(self._x[self._n - 1], self._zw, self._x[-1], self._vw, self.kc, self.dc)
 
     # -------------------------------------------------------------- rollback
     def get_state(self) -> dict:
         """Snapshot of the full state as a dict of copies (for FMU rollback / ``fmi2GetFMUstate``)."""
         return {
-            "z": self._z.copy(),
-            "v": self._v.copy(),
+            "z": np.array(self._x[:self._n]),
+            "v": np.array(self._x[self._n:]),
             "g": self._g.copy(),
             "z_wire": float(self._zw),
             "v_wire": float(self._vw),
@@ -483,11 +494,11 @@ class PantographModel:
             if a.shape != (self._n,):
                 p.add(key, f"must be an array of length N = {self._n}, got shape {a.shape}")
         p.raise_if_any()
-        self._z = np.array(state["z"], dtype=float)
-        self._v = np.array(state["v"], dtype=float)
+        self._x = np.asarray(state["z"], dtype=float).tolist() + np.asarray(state["v"], dtype=float).tolist()
         g = np.array(state["g"], dtype=float)
         if not np.array_equal(g, self._g):
             self._tcache = {}
+            self._trows = {}
         self._g = g
         self._zw = float(state["z_wire"])
         self._vw = float(state["v_wire"])
