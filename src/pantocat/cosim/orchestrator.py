@@ -730,31 +730,20 @@ class Cosimulation:
         if self.pan is None:
             raise CosimError("this Cosimulation was closed; create a new one")
         N = self.n_steps
-        n_rows = N + 1
         npb = self.probe_x.size
-        t = np.full(n_rows, np.nan)
-        x = np.full(n_rows, np.nan)
-        F = np.full(n_rows, np.nan)
-        zw = np.full(n_rows, np.nan)
-        vw = np.full(n_rows, np.nan)
-        zh = np.full(n_rows, np.nan)
-        vh = np.full(n_rows, np.nan)
-        up = np.full(n_rows, np.nan)
-        pz = np.full((n_rows, npb), np.nan)
-        pv = np.full((n_rows, npb), np.nan)
-        its = np.zeros(n_rows, dtype=np.int32)
+        # one row per time level (Python lists per step: cheaper than NumPy item assignment
+        # next to the FMU steps), turned into arrays at the end
+        t_rows: list[float] = []
+        cat_rows: list = []
+        pan_rows: list = []
+        its: list[int] = []
+        rigid_probes = None if self.cat is not None else list(self.wire.probe_z) + [0.0] * npb
 
         def record(i, ti, cat_out, pan_out, k):
-            t[i] = ti
-            zw[i], vw[i], x[i], up[i] = cat_out[0], cat_out[1], cat_out[2], cat_out[3]
-            if self.cat is not None:
-                pz[i] = cat_out[4:4 + npb]
-                pv[i] = cat_out[4 + npb:4 + 2 * npb]
-            else:
-                pz[i] = self.wire.probe_z
-                pv[i] = 0.0
-            F[i], zh[i], vh[i] = pan_out
-            its[i] = k
+            t_rows.append(ti)
+            cat_rows.append(cat_out if rigid_probes is None else list(cat_out[:4]) + rigid_probes)
+            pan_rows.append(pan_out)
+            its.append(k)
 
         cat_out, F_cur, z_h, v_h = self._init
         record(0, self.t0, cat_out, (F_cur, z_h, v_h), 0)
@@ -787,7 +776,7 @@ class Cosimulation:
                     p_out = self._pan_step(tn, c_out[0], c_out[1])
                     k = 1
                 else:  # jacobi: both from the values at t_n
-                    z_old, v_old = zw[n], vw[n]
+                    z_old, v_old = cat_rows[n][0], cat_rows[n][1]
                     c_out = self._cat_step(tn, F_cur)
                     p_out = self._pan_step(tn, z_old, v_old)
                     k = 1
@@ -811,9 +800,13 @@ class Cosimulation:
             log = self._log()
             self.close()
         m = done + 1
+        C = np.array(cat_rows[:m], dtype=float).reshape(m, 4 + 2 * npb)
+        P = np.array(pan_rows[:m], dtype=float).reshape(m, 3)
         result = CosimResult(
-            t=t[:m], x=x[:m], F_contact=F[:m], z_wire=zw[:m], v_wire=vw[:m], z_head=zh[:m], v_head=vh[:m],
-            uplift_max=up[:m], probe_x=self.probe_x.copy(), probe_z=pz[:m], probe_v=pv[:m], iterations=its[:m],
+            t=np.array(t_rows[:m]), x=C[:, 2].copy(), F_contact=P[:, 0].copy(), z_wire=C[:, 0].copy(),
+            v_wire=C[:, 1].copy(), z_head=P[:, 1].copy(), v_head=P[:, 2].copy(), uplift_max=C[:, 3].copy(),
+            probe_x=self.probe_x.copy(), probe_z=C[:, 4:4 + npb].copy(), probe_v=C[:, 4 + npb:].copy(),
+            iterations=np.array(its[:m], dtype=np.int32),
             dt=self.dt, n_steps=done, n_steps_planned=N, interrupted=interrupted, wall_time=wall,
             settings={"coupling": self.coupling, "iterative": self.iterative, "tol": self.tol,
                       "max_iterations": self.max_iterations, "rigid": self.rigid, "dt": self.dt,
