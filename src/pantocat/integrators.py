@@ -294,7 +294,8 @@ class Integrator:
         Cn = np.array([[1.0, dt, c1, be * dt * dt], [0.0, 1.0, c2, ga * dt], [0.0, 0.0, 0.0, 1.0]])
         # one product gives the new state and the next step's -w from (q, v, a, a_{n+1}):
         # rows (-w_q, -w_v, q, v, a)_{n+1} = [Aw Cn; Cn] (q, v, a, a_{n+1})_n
-        self._Bt = np.asfortranarray(np.vstack([self._Aw @ Cn, Cn]).T)
+        # (a sixth, zero row clears the next buffer's work row in the same pass)
+        self._Bt = np.asfortranarray(np.vstack([self._Aw @ Cn, Cn, np.zeros((1, 4))]).T)
         self._w_ok = False
         if self.nonlinear is not None:
             self.nonlinear.bind(self)
@@ -330,8 +331,7 @@ class Integrator:
         Y = self._Y
         if not self._w_ok:  # after set-up, set_dt or an assignment; else left by the last step
             self._update_w()
-        rhs = Y[5]
-        rhs.fill(0.0)
+        rhs = Y[5]  # zero: cleared by the previous step's product, or at set-up / set_state
         _csr_matvec(self._KC, Y[0:2].reshape(-1), rhs)  # rhs = -(K w_q + C w_v)
         # external forces (1+al) f_{n+1} - al f_n
         if f_idx is not None:
@@ -353,9 +353,9 @@ class Integrator:
         if not math.isfinite(_ddot(rhs, rhs)):
             raise SolverError(f"non-finite state at t = {self.t + self.dt:.6g} s")
         # correctors (3.53)/(3.64) and the next step's -w in one BLAS product into the other
-        # buffer: rows (-w_q, -w_v, q, v, a)_{n+1} = B (q, v, a, a_{n+1})_n, B = [Aw Cn; Cn]
+        # buffer: rows (-w_q, -w_v, q, v, a, 0)_{n+1} = B (q, v, a, a_{n+1})_n, B = [Aw Cn; Cn; 0]
         Z = self._Ynext
-        _gemm_rows(self._Bt, X, Z[0:5])
+        _gemm_rows(self._Bt, X, Z)
         self._Y, self._Ynext = Z, Y
         self._w_ok = True
         if f_idx is None:
@@ -392,6 +392,7 @@ class Integrator:
         self._Y[2] = st["q"]
         self._Y[3] = st["v"]
         self._Y[4] = st["a"]
+        self._Y[5] = 0.0  # the work row (right-hand side) starts each step at zero
         w = st.get("w")
         if w is not None and np.shape(w) == (2, self.n):
             self._Y[0:2] = w
