@@ -36,9 +36,11 @@ def test_no_dropper_force_is_ever_negative_and_slack_is_exact(short_reference_mo
     sim = m.dynamics(1e-3)
     v, F = 80.0, 600.0  # a strong uplift force runs over 2 spans
     n_slack_steps = 0
+    set_sizes = set()
     for i in range(1, int(110 / v / 1e-3)):
         x = 55.0 + v * i * 1e-3
         sim.step([x], [F])
+        set_sizes.add(len(sim.links._active))
         T = sim.dropper_tension()
         assert T.min() >= -1e-9
         links = sim.links
@@ -47,6 +49,50 @@ def test_no_dropper_force_is_ever_negative_and_slack_is_exact(short_reference_mo
         assert np.allclose(links.z, np.maximum(0.0, -w), atol=1e-8 * links.T0.max())
         n_slack_steps += bool((T == 0).any())
     assert n_slack_steps > 100  # droppers near the force do slacken
+    # every branch of the slack solver ran: one link, two (closed form), three or more (LAPACK)
+    assert {1, 2} <= set_sizes and max(set_sizes) >= 3
+
+
+def test_underflow_guard_keeps_the_state_normal_and_changes_no_result(short_reference_model):
+    """The 1e-200 m start (UNDERFLOW_GUARD) keeps subnormal numbers out of the state and
+    changes no output: a run from an exact zero start has subnormals at its wave fronts."""
+    from pantocat.catenary import model as catenary_model
+
+    m = short_reference_model
+    tiny = np.finfo(float).tiny
+
+    def run(guard):
+        old = catenary_model.UNDERFLOW_GUARD
+        catenary_model.UNDERFLOW_GUARD = guard
+        try:
+            sim = m.dynamics(1e-3)
+        finally:
+            catenary_model.UNDERFLOW_GUARD = old
+        n_sub, z = 0, []
+        for i in range(1, 401):
+            x = 60.0 + 88.9 * i * 1e-3
+            sim.step([x], [169.0])
+            X = np.stack([sim.integ.q, sim.integ.v, sim.integ.a])
+            n_sub = max(n_sub, int(np.count_nonzero((X != 0.0) & (np.abs(X) < tiny))))
+            z.append(float(sim.wire_height(x)))
+        return n_sub, np.array(z)
+
+    n_zero_start, z_zero_start = run(0.0)
+    n_guarded, z_guarded = run(catenary_model.UNDERFLOW_GUARD)
+    assert catenary_model.UNDERFLOW_GUARD == 1e-200
+    assert n_zero_start > 10  # the fronts do cross the subnormal range without the guard
+    assert n_guarded == 0
+    np.testing.assert_allclose(z_guarded, z_zero_start, rtol=0.0, atol=1e-15)
+
+
+def test_state_rows_are_read_only_views(short_reference_model):
+    sim = short_reference_model.dynamics(1e-3)
+    sim.step([60.0], [100.0])
+    with pytest.raises(ValueError):
+        sim.integ.q[0] = 1.0  # would bypass the integrator's cached HHT vectors
+    q = sim.integ.q.copy()
+    sim.integ.q = q + 1e-3  # assignment through the property is the supported way
+    np.testing.assert_array_equal(sim.integ.q, q + 1e-3)
 
 
 def test_uplift_and_outputs_include_static_geometry(short_reference_model):

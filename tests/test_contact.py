@@ -1,5 +1,7 @@
 """Tests of the single contact law (INTERFACE.md, thesis eq. 2.18)."""
 
+import math
+
 import numpy as np
 import pytest
 
@@ -45,3 +47,18 @@ def test_vectorised_matches_scalar_and_broadcasts():
     # broadcasting over kc
     f2 = contact_force(0.001, 0.0, kc=np.array([1e4, 1e5]))
     np.testing.assert_allclose(f2, [10.0, 100.0])
+
+
+def test_scalar_fast_path_equals_the_array_law():
+    """Python/NumPy scalars take a fast path; it must be the same law, NaN included."""
+    rng = np.random.default_rng(3)
+    zh, zw, vh, vw = rng.normal(0.0, 1e-3, (4, 200))
+    kc, dc = 50e3, 80.0
+    arr = contact_force(zh, zw, vh, vw, kc, dc)
+    fast = [contact_force(float(a), float(b), float(c), float(d), kc, dc) for a, b, c, d in zip(zh, zw, vh, vw)]
+    np64 = [contact_force(a, b, c, d, kc, dc) for a, b, c, d in zip(zh, zw, vh, vw)]  # np.float64
+    assert all(type(f) is float for f in fast + np64)
+    np.testing.assert_array_equal(np.array(fast), arr)
+    np.testing.assert_array_equal(np.array(np64), arr)
+    assert math.isnan(contact_force(float("nan"), 0.0, kc=kc))
+    assert contact_force(1e-3, 0.0, kc=50000) == 50.0  # int stiffness

@@ -338,3 +338,35 @@ def test_many_instances_in_one_process(toy_fmu):
     r = subprocess.run([sys.executable, "-c", code, str(toy_fmu)], capture_output=True, text=True,
                        env=env, cwd=str(TESTS), timeout=300)
     assert r.returncode == 0 and r.stdout.strip().endswith("OK"), r.stderr[-2000:]
+
+
+def test_repeated_reads_use_the_cached_plan_and_a_failing_getter_returns_the_last_good_value():
+    """get_real's per-step path (cached variable list) keeps the logged last-good fallback."""
+    from fmu_toy import Toy
+
+    s = Toy(instance_name="toy", resources=str(TESTS), visible=False)
+    s.setup_experiment(0.0)
+    vr = {v.name: v.value_reference for v in s.vars.values()}
+    s.enter_initialization_mode()
+    s.exit_initialization_mode()
+    out = [vr["y"], vr["probe_z[1]"]]
+    s.set_real([vr["u"]], [1.0])
+    s.do_step(0.0, 0.1)
+    good = s.get_real(out)
+    assert good == [s.v["y"], s.v["probe_z[1]"]] and good[0] > 0.0
+    s.do_step(0.1, 0.1)
+    assert s.get_real(out) == [s.v["y"], s.v["probe_z[1]"]]  # fresh values through the cache
+    good = s.get_real(out)
+
+    def broken():
+        raise RuntimeError("sensor lost")
+
+    s.vars[vr["probe_z[1]"]].getter = broken
+    s.do_step(0.2, 0.1)
+    bad = s.get_real(out)
+    assert bad[0] == s.v["y"] and bad[0] > good[0]  # the working variable is read
+    assert bad[1] == good[1]  # the failing one returns its last good value
+    assert any("sensor lost" in str(m) and "last good value" in str(m) for m in s.log_queue)
+    n_log = len(s.log_queue)
+    s.get_integer([vr["y"]])  # wrong type: not hidden by the Real plan's cache
+    assert any("not of type Integer" in str(m) for m in s.log_queue[n_log:])
