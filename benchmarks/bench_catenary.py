@@ -10,9 +10,10 @@ dt = 1 ms, a constant 169 N moving at 320 km/h over the line, stepped through
 v_wire: what an FMI master does each step; through the FMI functions fmpy loaded, with
 preallocated argument buffers, as pantocat's orchestrator does).
 
-Printed, all measured in the same run (each the best of ``--repeat`` rounds, default 3,
-the three measurements interleaved round by round: this VM's timings vary by up to 25 %
-from run to run):
+Printed, all measured in the same run: the FMU run, the in-process run and the lower
+bound advance together in chunks of 250 steps (FMU, in-process, lower bound, FMU, ...),
+so that slow phases of this shared VM (timings vary by up to 25 % between runs) hit all
+three alike; each total is the best of ``--repeat`` (default 3) such runs:
 
 * DOFs, steps, wall time, simulated time / wall time;
 * the lower bound: the bare factorized solve plus the right-hand-side products
@@ -38,28 +39,35 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 
-def lower_bound(sim, steps: int, repeat: int = 3) -> float:
-    """Wall time of `steps` bare solves + RHS products with the run's own matrices (best of repeat).
+class LowerBound:
+    """The bare per-step kernels of a run: the [K | C] product into the right-hand side,
+    then the banded Cholesky back-substitution, in place on preallocated vectors (the same
+    kernels as the step, without allocation or Python-level sparse dispatch)."""
 
-    The same kernels as the step, in place on preallocated vectors (no allocation, no
-    Python-level sparse dispatch): the [K | C] product into the right-hand side, then the
-    banded Cholesky back-substitution.
-    """
-    from pantocat.integrators import _csr_matvec
+    def __init__(self, sim):
+        from pantocat.integrators import _csr_matvec
 
-    integ = sim.integ
-    w = np.random.default_rng(0).standard_normal(2 * integ.n)
-    rhs = np.zeros(integ.n)
-    KC, S = integ._KC, integ._S
-    best = np.inf
-    for _ in range(repeat):
+        integ = sim.integ
+        self._matvec = _csr_matvec
+        self._KC, self._S = integ._KC, integ._S
+        self._w = np.random.default_rng(0).standard_normal(2 * integ.n)
+        self._rhs = np.zeros(integ.n)
+
+    def run(self, steps: int) -> float:
+        """Wall time of ``steps`` bare steps [s]."""
+        matvec, KC, S, w, rhs = self._matvec, self._KC, self._S, self._w, self._rhs
         t0 = time.perf_counter()
         for _ in range(steps):
             rhs.fill(0.0)
-            _csr_matvec(KC, w, rhs)
+            matvec(KC, w, rhs)
             S.solve_inplace(rhs)
-        best = min(best, time.perf_counter() - t0)
-    return best
+        return time.perf_counter() - t0
+
+
+def lower_bound(sim, steps: int, repeat: int = 3) -> float:
+    """Best of ``repeat`` timings of ``steps`` bare steps (see :class:`LowerBound`)."""
+    lb = LowerBound(sim)
+    return min(lb.run(steps) for _ in range(repeat))
 
 
 def print_table(title: str, rows) -> None:
@@ -70,36 +78,58 @@ def print_table(title: str, rows) -> None:
         print(f"  {k:<{w}}  {v}")
 
 
-def run_fmu(fmu_path: Path, spans: int, element: float, dt: float, speed: float, force: float, x0: float, n_steps: int):
-    """Step Catenary.fmu with fmpy the way pantocat's own master does (FmuSlave: fmpy's
+class FmuRun:
+    """Catenary.fmu stepped with fmpy the way pantocat's own master does (FmuSlave: fmpy's
     FMU2Slave with a collecting logger; RealPort: its fmi2SetReal/fmi2GetReal with
     preallocated buffers): set F_contact, doStep, get z_wire and v_wire, every step."""
-    from pantocat.catenary import reference_data
-    from pantocat.cosim.orchestrator import FmuSlave
-    from pantocat.tomlio import to_toml
 
-    cfg = ROOT / "benchmarks" / f"_bench_{spans}spans.toml"
-    data = reference_data()
-    data["layout"]["n_spans"] = spans
-    cfg.write_text(to_toml(data))
-    cat = FmuSlave(fmu_path, "catenary")
-    try:
-        cat.fmu.setupExperiment(startTime=0.0)
-        cat.set({"config": str(cfg), "speed": speed, "x0": x0, "element_length": element})
-        cat.fmu.enterInitializationMode()
-        cat.fmu.exitInitializationMode()
-        f_in, out = cat.real_port(["F_contact"]), cat.real_port(["z_wire", "v_wire"])
-        z = np.empty(n_steps)
+    def __init__(self, fmu_path: Path, cfg: Path, element: float, dt: float, speed: float, force: float,
+                 x0: float):
+        from pantocat.cosim.orchestrator import FmuSlave
+
+        self.cat = FmuSlave(fmu_path, "catenary")
+        self.cat.fmu.setupExperiment(startTime=0.0)
+        self.cat.set({"config": str(cfg), "speed": speed, "x0": x0, "element_length": element})
+        self.cat.fmu.enterInitializationMode()
+        self.cat.fmu.exitInitializationMode()
+        self._in, self._out = self.cat.real_port(["F_contact"]), self.cat.real_port(["z_wire", "v_wire"])
+        self.dt, self.force, self.n, self.z = dt, force, 0, float("nan")
+
+    def run(self, steps: int) -> float:
+        f_in, out, do_step, dt, force = self._in, self._out, self.cat.do_step, self.dt, self.force
+        n0 = self.n
         t0 = time.perf_counter()
-        for n in range(n_steps):
+        for n in range(n0, n0 + steps):
             f_in.set(force)
-            cat.do_step(n * dt, dt)
-            z[n] = out.get()[0]
+            do_step(n * dt, dt)
+            z = out.get()[0]
         wall = time.perf_counter() - t0
-    finally:
-        cat.close()
-        cfg.unlink()
-    return wall, z
+        self.n, self.z = n0 + steps, z
+        return wall
+
+    def close(self):
+        self.cat.close()
+
+
+class CoreRun:
+    """The same run in process (no FMI), for the overhead split."""
+
+    def __init__(self, model, dt: float, speed: float, force: float, x0: float):
+        self.model, self.sim = model, model.dynamics(dt)
+        self.dt, self.speed, self.force, self.x0, self.n, self.z = dt, speed, force, x0, 0, float("nan")
+
+    def run(self, steps: int) -> float:
+        model, sim, dt, speed, force, x0 = self.model, self.sim, self.dt, self.speed, self.force, self.x0
+        n0 = self.n
+        t0 = time.perf_counter()
+        for n in range(n0, n0 + steps):
+            p = model.point(x0 + speed * (n + 1) * dt)
+            sim.step_point(p, force)
+            z = sim.height_at(p)
+            sim.velocity_at(p)
+        wall = time.perf_counter() - t0
+        self.n, self.z = n0 + steps, z
+        return wall
 
 
 def main(argv=None) -> int:
@@ -110,10 +140,12 @@ def main(argv=None) -> int:
     ap.add_argument("--speed-kmh", type=float, default=320.0)
     ap.add_argument("--force", type=float, default=169.0)
     ap.add_argument("--repeat", type=int, default=3, help="runs of each measurement; the best is reported")
+    ap.add_argument("--chunk", type=int, default=250, help="steps per interleaved chunk")
     args = ap.parse_args(argv)
 
     from build import build
-    from pantocat.catenary import CatenaryModel, reference_description
+    from pantocat.catenary import CatenaryModel, reference_data, reference_description
+    from pantocat.tomlio import to_toml
 
     speed = args.speed_kmh / 3.6
     x0 = 1.0 * 55.0
@@ -121,24 +153,34 @@ def main(argv=None) -> int:
     n_steps = int((length - 55.0 - x0) / speed / args.dt)
 
     fmu = build(["Catenary"])["Catenary"]
-    # the three measurements are interleaved, round by round, so that a slow phase of this
-    # shared VM hits them alike; each reports its best round
+    cfg = ROOT / "benchmarks" / f"_bench_{args.spans}spans.toml"
+    data = reference_data()
+    data["layout"]["n_spans"] = args.spans
+    cfg.write_text(to_toml(data))
     model = CatenaryModel(reference_description(n_spans=args.spans), element_length=args.element)
+    # The three measurements advance together in chunks of --chunk steps (FMU, in-process,
+    # lower bound, FMU, ...), so that a slow phase of this shared VM hits them alike; each
+    # total is the best of --repeat such runs.
     wall_core = wall_fmu = wall_lb = np.inf
-    for _ in range(args.repeat):
-        # in-process solver (same model, no FMI), for the overhead split
-        sim = model.dynamics(args.dt)
-        t0 = time.perf_counter()
-        for n in range(n_steps):
-            p = model.point(x0 + speed * (n + 1) * args.dt)
-            sim.step_point(p, args.force)
-            sim.height_at(p)
-            sim.velocity_at(p)
-        wall_core = min(wall_core, time.perf_counter() - t0)
-        z_core = sim.height_at(model.point(x0 + speed * n_steps * args.dt))
-        w, z_fmu = run_fmu(fmu, args.spans, args.element, args.dt, speed, args.force, x0, n_steps)
-        wall_fmu = min(wall_fmu, w)
-        wall_lb = min(wall_lb, lower_bound(sim, n_steps, repeat=1))
+    try:
+        for _ in range(args.repeat):
+            fmu_run = FmuRun(fmu, cfg, args.element, args.dt, speed, args.force, x0)
+            core = CoreRun(model, args.dt, speed, args.force, x0)
+            lb = LowerBound(core.sim)
+            totals = np.zeros(3)
+            try:
+                done = 0
+                while done < n_steps:
+                    k = min(args.chunk, n_steps - done)
+                    totals += (fmu_run.run(k), core.run(k), lb.run(k))
+                    done += k
+            finally:
+                fmu_run.close()
+            wall_fmu, wall_core, wall_lb = min(wall_fmu, totals[0]), min(wall_core, totals[1]), min(wall_lb, totals[2])
+    finally:
+        cfg.unlink()
+    sim = core.sim
+    z_fmu, z_core = fmu_run.z, core.z
 
     sim_time = n_steps * args.dt
     rows = [
@@ -155,7 +197,7 @@ def main(argv=None) -> int:
         ("co-simulation / lower bound", f"{wall_fmu / wall_lb:.2f}   [target <= 1.5]"),
         ("in-process solver / lower bound", f"{wall_core / wall_lb:.2f}"),
         ("dropper active-set iterations", f"{sim.links.total_iterations}"),
-        ("FMU vs in-process final z_wire", f"{abs(z_fmu[-1] - z_core):.2e} m"),
+        ("FMU vs in-process final z_wire", f"{abs(z_fmu - z_core):.2e} m"),
     ]
     print_table("pantocat catenary benchmark", rows)
     return 0

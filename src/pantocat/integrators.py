@@ -31,7 +31,9 @@ Newmark with gamma > 1/2 dissipates but is only first order.
 The iteration matrix S = M + (1+alpha) gamma dt C + (1+alpha) beta dt^2 K (3.60)
 is constant: it is factorized once per dt (LAPACK banded Cholesky, ``dpbtrf`` /
 ``dpbtrs``; measured faster than SuperLU for the catenary's narrow band, see
-README) and every step costs one banded solve plus one product with [K | C].
+README) and every step costs one banded solve, one sparse product with [K | C] and one
+dense product (dgemm) that applies the correctors and forms the next step's HHT-weighted
+vectors (state rows in two buffers used in turn).
 """
 
 from __future__ import annotations
@@ -46,7 +48,6 @@ from scipy.linalg import blas, lapack
 from .errors import SolverError, ValidationError
 
 _ddot = blas.ddot
-_daxpy = blas.daxpy  # y += a x, in place
 
 
 def _gemm_rows(B_t: np.ndarray, X: np.ndarray, out: np.ndarray) -> None:
