@@ -5,13 +5,16 @@ Run::
     python benchmarks/bench_cosim.py [scenarios/en50318_320.toml]
 
 Runs the scenario with the orchestrator (Pantograph.fmu + Catenary.fmu via fmpy,
-the scenario's coupling), then measures, in the same process, the bare-solver
+the scenario's coupling) and measures, in the same process, the bare-solver
 lower bound of that run: the catenary's factorized banded solve plus the
 right-hand-side products of one step, times the number of steps (the
-pantograph's own step is a 2N x 2N matrix product, negligible beside it).
+pantograph's own step is a 2N x (2N + 5) product, negligible beside it).  The lower
+bound runs in chunks of 250 steps between co-simulation steps (from the orchestrator's
+step callback; its time is taken out of the co-simulation's), so that slow phases of
+this shared VM hit both alike.
 
-Printed: steps, wall time, simulated / wall time, co-simulation / lower bound (each
-timing the best of 3 rounds, the two measurements interleaved round by round).
+Printed: steps, wall time, simulated / wall time, co-simulation / lower bound (each the
+best of 3 runs).
 Targets (issue: co-simulation benchmark): >= 2 x real time, <= 1.5 x lower bound.
 """
 
@@ -31,24 +34,34 @@ def main(argv=None) -> int:
     argv = sys.argv[1:] if argv is None else argv
     path = Path(argv[0]) if argv else ROOT / "scenarios" / "en50318_320.toml"
 
-    from bench_catenary import lower_bound, print_table
+    from bench_catenary import LowerBound, print_table
     from build import build
     from pantocat.catenary import CatenaryModel, load_description
-    from pantocat.cosim import run_scenario
+    from pantocat.cosim import Cosimulation
     from pantocat.scenario import load_scenario
 
-    repeat = 3  # best of 3 rounds, co-simulation and lower bound interleaved (VM timings vary ~25 %)
+    repeat, chunk = 3, 250
     sc = load_scenario(path)
     fmus = build()
     cfg = load_description(sc.catenary.config or None)
     desc = cfg.replace(n_spans=sc.catenary.n_spans) if sc.catenary.n_spans else cfg
     model = CatenaryModel(desc, element_length=sc.catenary.element_length)
     sim = model.dynamics(sc.run.dt, scheme=sc.catenary.scheme, alpha=sc.catenary.alpha)
+    lb = LowerBound(sim)
+    # the lower bound runs in chunks of 250 steps between the co-simulation's steps (from its
+    # step callback), so that a slow phase of this shared VM hits both alike; its time is
+    # taken out of the co-simulation's wall time.  Best of 3 runs.
     wall = wall_lb = np.inf
     for _ in range(repeat):
-        result = run_scenario(sc, fmus=fmus, progress=False)
-        wall = min(wall, result.wall_time)
-        wall_lb = min(wall_lb, lower_bound(sim, result.n_steps, repeat=1))
+        inside = [0.0]  # lower-bound time spent inside the co-simulation's wall time
+
+        def callback(n, cosim, inside=inside):
+            if n % chunk == 0:
+                inside[0] += lb.run(chunk)
+
+        result = Cosimulation(sc, fmus["Pantograph"], fmus.get("Catenary")).run(progress=False, callback=callback)
+        wall = min(wall, result.wall_time - inside[0])
+        wall_lb = min(wall_lb, inside[0] + lb.run(result.n_steps % chunk))
     steps = result.n_steps
     sim_time = steps * sc.run.dt
     evals = int(result.iterations[1:].sum())

@@ -158,17 +158,20 @@ class TensionOnlyLinks:
         _dcopy(self.T0, w_lin)
         _csr_matvec(self._W, X.reshape(-1), w_lin)  # would-be tensions of the linear step
         wl = w_lin.tolist()
-        if min(wl) >= 0.0:  # all taut (the usual step away from the pantograph)
+        w_min = min(wl)
+        if w_min >= 0.0:  # all taut (the usual step away from the pantograph)
             if self._active:
                 self._apply((), ())
             self.iterations = 0
             return
-        A = [i for i, wi in enumerate(wl) if wi < 0.0]
-        if len(A) == 1:
+        j = wl.index(w_min)
+        wl[j] = 0.0
+        single = min(wl) >= 0.0  # exactly one would-be slack link (list scans run in C)
+        wl[j] = w_min
+        if single:
             # the common slack step: one dropper.  z_j = -w_j / (1 - H_jj); accepted when no
             # other link then turns slack (w_j = -z_j < 0 by construction)
-            j = A[0]
-            zj = -wl[j] / (1.0 - self._Hd_list[j])
+            zj = -w_min / (1.0 - self._Hd_list[j])
             w = self._wbuf
             _dcopy(w_lin, w)
             _daxpy(self._Hcols[j], w, a=-zj)  # w = w_lin - z_j H[:, j]
@@ -178,6 +181,7 @@ class TensionOnlyLinks:
                 self.total_iterations += 1
                 self._apply((j,), (zj,), a_lin)
                 return
+        A = [i for i, wi in enumerate(wl) if wi < 0.0]
         active, z_active, iterations = self._active_set(w_lin, wl, A)
         self.iterations = iterations
         self.total_iterations += iterations
