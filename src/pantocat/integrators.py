@@ -324,9 +324,10 @@ class Integrator:
         values, e.g. a point load spread by the Hermite functions of one element; repeated
         indices add up) and/or dense (``f_dense``).
 
-        This is the hot loop: the predictors, the HHT-weighted vectors and the
-        correctors are each one small dense product on the stacked state (q, v, a),
-        the right-hand side one sparse product with [K | C], then one banded solve.
+        This is the hot loop: the right-hand side is one sparse product with [K | C] on
+        the HHT-weighted vectors left by the previous step, then one banded solve, the
+        slack correction, and one dense product (dgemm) for the correctors and the next
+        step's weighted vectors, written into the other state buffer.
         """
         al = self.scheme.alpha
         Y = self._Y

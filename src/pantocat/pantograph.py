@@ -42,8 +42,8 @@ preload of the chain springs, ``e_1 F0`` the external uplift force.
 from __future__ import annotations
 
 import math
-from operator import mul as _mul
 from dataclasses import dataclass
+from operator import mul as _mul
 
 import numpy as np
 import scipy.linalg

@@ -15,8 +15,8 @@ from __future__ import annotations
 
 import bisect
 import math
-from typing import NamedTuple
 from operator import mul as _mul
+from typing import NamedTuple
 
 import numpy as np
 import scipy.sparse as sp
@@ -512,6 +512,7 @@ class CatenaryModel:
         out["elasticity"]["uniformity_percent"] = float(
             100 * (max(em["mm_per_N"]) - min(em["mm_per_N"])) / (max(em["mm_per_N"]) + min(em["mm_per_N"])))
         return out
+
 
 #: Initial dynamic displacement of every DOF [m]: 1e-200, 190 orders of magnitude below the
 #: round-off of any result, so no output changes, but far above the subnormal range

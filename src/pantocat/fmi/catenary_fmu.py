@@ -59,7 +59,6 @@ from __future__ import annotations
 
 import math
 
-
 from pythonfmu.default_experiment import DefaultExperiment
 
 from .base import PantocatSlave
