@@ -69,7 +69,6 @@ class TensionOnlyLinks:
         self.iterations = 0  # active-set iterations of the last step
         self.total_iterations = 0
         self._P = None
-        self._G = None
 
     # -- helpers ------------------------------------------------------------------------------
     def _gather(self, x: np.ndarray) -> np.ndarray:
@@ -117,11 +116,9 @@ class TensionOnlyLinks:
             lo, hi = int(big[0]), int(big[-1]) + 1
             self._P.append((lo, hi, col[lo:hi].copy()))
         c = (1.0 + integ.scheme.alpha) * integ.scheme.beta * integ.dt**2
-        self._H = np.asfortranarray(c * self.k[:, None] * G)
-        self._Hd = np.diag(self._H).copy()
-        self._Hd_list = self._Hd.tolist()
-        self._Hcols = [np.ascontiguousarray(self._H[:, j]) for j in range(nd)]
-        self._Hl = self._H.tolist()
+        H = c * self.k[:, None] * G
+        self._Hcols = [np.ascontiguousarray(H[:, j]) for j in range(nd)]  # for BLAS updates
+        self._Hl = H.tolist()  # for scalar access (Python floats)
         self._wbuf = np.empty(nd)
         self._alpha = integ.scheme.alpha
         # q_{n+1} = q + dt v + dt^2 (1/2 - beta) a + beta dt^2 a_lin  (rows of X)
@@ -147,9 +144,9 @@ class TensionOnlyLinks:
 
         ``X`` holds the state rows (q, v, a) at t_n and, in row 3, ``a_lin`` (the linear
         step's acceleration); ``q_{n+1} = cq . X[:3] + beta dt^2 a_lin`` (eqs. 3.51/3.62,
-        the integrator's predictor weights ``cq`` are folded into the map built by :meth:`bind`).  This runs every step, so
-        the usual cases (no slack dropper, or a few next to the pantograph) take a
-        handful of array operations and scalar arithmetic.
+        the integrator's predictor weights ``cq`` are folded into the map built by
+        :meth:`bind`).  This runs every step, so the usual cases (no slack dropper, or one
+        next to the pantograph) take a handful of BLAS calls and list scans.
         """
         # Measured: right after the step's large BLAS calls, NumPy's reductions and index
         # functions on these ~100-element arrays run cold (several us each), while BLAS
@@ -171,7 +168,7 @@ class TensionOnlyLinks:
         if single:
             # the common slack step: one dropper.  z_j = -w_j / (1 - H_jj); accepted when no
             # other link then turns slack (w_j = -z_j < 0 by construction)
-            zj = -w_min / (1.0 - self._Hd_list[j])
+            zj = -w_min / (1.0 - self._Hl[j][j])
             w = self._wbuf
             _dcopy(w_lin, w)
             _daxpy(self._Hcols[j], w, a=-zj)  # w = w_lin - z_j H[:, j]
