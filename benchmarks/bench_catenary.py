@@ -29,7 +29,9 @@ Targets (issue: Catenary benchmark): co-simulation <= 1.5 x lower bound and
 from __future__ import annotations
 
 import argparse
+import shutil
 import sys
+import tempfile
 import time
 from pathlib import Path
 
@@ -83,15 +85,20 @@ class FmuRun:
     FMU2Slave with a collecting logger; RealPort: its fmi2SetReal/fmi2GetReal with
     preallocated buffers): set F_contact, doStep, get z_wire and v_wire, every step."""
 
-    def __init__(self, fmu_path: Path, cfg: Path, element: float, dt: float, speed: float, force: float,
-                 x0: float):
+    def __init__(self, fmu_path: Path, cfg: Path, line_length: float, element: float, dt: float, speed: float,
+                 force: float, x0: float):
         from pantocat.cosim.orchestrator import FmuSlave
 
         self.cat = FmuSlave(fmu_path, "catenary")
         self.cat.fmu.setupExperiment(startTime=0.0)
-        self.cat.set({"config": str(cfg), "speed": speed, "x0": x0, "element_length": element})
+        values = {"config": str(cfg), "speed": speed, "x0": x0, "element_length": element}
+        for i, name in enumerate(self.cat.names("probe_x")):  # probes on this line, central part
+            values[name] = line_length * (0.4 + 0.05 * i)
+        self.cat.set(values)
         self.cat.fmu.enterInitializationMode()
         self.cat.fmu.exitInitializationMode()
+        if self.cat.n_errors:
+            raise RuntimeError("Catenary.fmu did not initialize:\n" + "\n".join(self.cat.messages))
         self._in, self._out = self.cat.real_port(["F_contact"]), self.cat.real_port(["z_wire", "v_wire"])
         self.dt, self.force, self.n, self.z = dt, force, 0, float("nan")
 
@@ -141,6 +148,8 @@ def main(argv=None) -> int:
     ap.add_argument("--force", type=float, default=169.0)
     ap.add_argument("--repeat", type=int, default=3, help="runs of each measurement; the best is reported")
     ap.add_argument("--chunk", type=int, default=250, help="steps per interleaved chunk")
+    ap.add_argument("--fmu", type=Path, default=None,
+                    help="a built Catenary.fmu (default: build fmus/Catenary.fmu if missing or stale)")
     args = ap.parse_args(argv)
 
     from build import build
@@ -152,8 +161,8 @@ def main(argv=None) -> int:
     length = args.spans * 55.0
     n_steps = int((length - 55.0 - x0) / speed / args.dt)
 
-    fmu = build(["Catenary"])["Catenary"]
-    cfg = ROOT / "benchmarks" / f"_bench_{args.spans}spans.toml"
+    fmu = args.fmu if args.fmu is not None else build(["Catenary"])["Catenary"]
+    cfg = Path(tempfile.mkdtemp(prefix="pantocat-bench-")) / f"catenary_{args.spans}spans.toml"
     data = reference_data()
     data["layout"]["n_spans"] = args.spans
     cfg.write_text(to_toml(data))
@@ -164,7 +173,7 @@ def main(argv=None) -> int:
     wall_core = wall_fmu = wall_lb = np.inf
     try:
         for _ in range(args.repeat):
-            fmu_run = FmuRun(fmu, cfg, args.element, args.dt, speed, args.force, x0)
+            fmu_run = FmuRun(fmu, cfg, length, args.element, args.dt, speed, args.force, x0)
             core = CoreRun(model, args.dt, speed, args.force, x0)
             lb = LowerBound(core.sim)
             totals = np.zeros(3)
@@ -178,7 +187,7 @@ def main(argv=None) -> int:
                 fmu_run.close()
             wall_fmu, wall_core, wall_lb = min(wall_fmu, totals[0]), min(wall_core, totals[1]), min(wall_lb, totals[2])
     finally:
-        cfg.unlink()
+        shutil.rmtree(cfg.parent, ignore_errors=True)
     sim = core.sim
     z_fmu, z_core = fmu_run.z, core.z
 

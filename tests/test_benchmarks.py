@@ -1,0 +1,47 @@
+"""The benchmark scripts run and measure the right thing (their timings are not asserted)."""
+
+from __future__ import annotations
+
+import re
+import sys
+
+import pytest
+
+from fmu_helpers import TESTS, built_fmus  # noqa: F401
+
+sys.path.insert(0, str(TESTS.parent / "benchmarks"))
+
+pytestmark = pytest.mark.fmu
+
+
+def _row(text: str, label: str) -> str:
+    m = re.search(rf"^\s+{re.escape(label)}\s+(.+)$", text, re.M)
+    assert m, f"row {label!r} missing in:\n{text}"
+    return m.group(1)
+
+
+def test_catenary_benchmark_steps_the_fmu_like_the_in_process_solver(built_fmus, capsys):
+    import bench_catenary
+
+    assert bench_catenary.main(["--spans", "3", "--element", "0.5", "--repeat", "1", "--chunk", "100",
+                                "--fmu", str(built_fmus["Catenary"])]) == 0
+    out = capsys.readouterr().out
+    # the FMU run and the in-process run are the same computation: same final wire height
+    assert float(_row(out, "FMU vs in-process final z_wire").split()[0]) < 1e-12
+    steps = int(_row(out, "steps"))
+    assert steps == int((3 * 55.0 - 55.0 - 55.0) / (320 / 3.6) / 1e-3)
+    for label in ("wall, Catenary.fmu via fmpy", "wall, lower bound (solve + RHS products)",
+                  "co-simulation / lower bound", "simulated / wall (FMU)"):
+        assert re.match(r"[0-9.]+", _row(out, label)), label
+    assert int(_row(out, "dropper active-set iterations")) > 0  # 169 N slackens droppers
+
+
+def test_lower_bound_times_the_step_kernels_on_the_run_matrices():
+    import bench_catenary
+
+    from pantocat.catenary import CatenaryModel, reference_description
+
+    sim = CatenaryModel(reference_description(n_spans=2), element_length=1.0).dynamics(1e-3)
+    lb = bench_catenary.LowerBound(sim)
+    assert lb._KC is sim.integ._KC and lb._S is sim.integ._S
+    assert lb.run(0) >= 0.0 and lb.run(10) > 0.0
