@@ -2,7 +2,7 @@
 
 Run::
 
-    python benchmarks/bench_cosim.py [scenarios/en50318_320.toml]
+    python benchmarks/bench_cosim.py [scenarios/en50318_320.toml] [--repeat 3] [--fmu-dir DIR]
 
 Runs the scenario with the orchestrator (Pantograph.fmu + Catenary.fmu via fmpy,
 the scenario's coupling) and measures, in the same process, the bare-solver
@@ -31,8 +31,15 @@ sys.path.insert(0, str(ROOT / "benchmarks"))
 
 
 def main(argv=None) -> int:
-    argv = sys.argv[1:] if argv is None else argv
-    path = Path(argv[0]) if argv else ROOT / "scenarios" / "en50318_320.toml"
+    import argparse
+
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("scenario", nargs="?", type=Path, default=ROOT / "scenarios" / "en50318_320.toml")
+    ap.add_argument("--repeat", type=int, default=3, help="runs; the best is reported")
+    ap.add_argument("--fmu-dir", type=Path, default=None,
+                    help="folder with built Pantograph.fmu and Catenary.fmu (default: build into fmus/)")
+    args = ap.parse_args(argv)
+    path = args.scenario
 
     from bench_catenary import LowerBound, print_table
     from build import build
@@ -40,9 +47,12 @@ def main(argv=None) -> int:
     from pantocat.cosim import Cosimulation
     from pantocat.scenario import load_scenario
 
-    repeat, chunk = 3, 250
+    repeat, chunk = args.repeat, 250
     sc = load_scenario(path)
-    fmus = build()
+    if args.fmu_dir is None:
+        fmus = build()
+    else:
+        fmus = {name: args.fmu_dir / f"{name}.fmu" for name in ("Pantograph", "Catenary")}
     cfg = load_description(sc.catenary.config or None)
     desc = cfg.replace(n_spans=sc.catenary.n_spans) if sc.catenary.n_spans else cfg
     model = CatenaryModel(desc, element_length=sc.catenary.element_length)

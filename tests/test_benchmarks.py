@@ -45,3 +45,21 @@ def test_lower_bound_times_the_step_kernels_on_the_run_matrices():
     lb = bench_catenary.LowerBound(sim)
     assert lb._KC is sim.integ._KC and lb._S is sim.integ._S
     assert lb.run(0) >= 0.0 and lb.run(10) > 0.0
+
+
+def test_cosimulation_benchmark_runs_the_scenario_through_both_fmus(built_fmus, tmp_path, capsys):
+    import bench_cosim
+    from cosim_helpers import short_data
+
+    from pantocat.tomlio import to_toml
+
+    path = tmp_path / "short.toml"
+    path.write_text(to_toml(short_data()))
+    fmu_dir = built_fmus["Catenary"].parent
+    assert bench_cosim.main([str(path), "--repeat", "1", "--fmu-dir", str(fmu_dir)]) == 0
+    out = capsys.readouterr().out
+    steps, evaluations = (int(v) for v in _row(out, "steps / FMU step evaluations").split(" / "))
+    assert steps == evaluations > 100  # explicit Gauss-Seidel: one evaluation per step
+    assert _row(out, "coupling") == "gauss-seidel"
+    for label in ("wall, co-simulation", "wall, lower bound", "co-simulation / lower bound"):
+        assert re.match(r"[0-9.]+", _row(out, label)), label
