@@ -85,14 +85,16 @@ def test_underflow_guard_keeps_the_state_normal_and_changes_no_result(short_refe
     np.testing.assert_allclose(z_guarded, z_zero_start, rtol=0.0, atol=1e-15)
 
 
-def test_state_rows_are_read_only_views(short_reference_model):
+def test_physical_state_is_read_only_and_assignable_through_the_properties(short_reference_model):
     sim = short_reference_model.dynamics(1e-3)
     sim.step([60.0], [100.0])
     with pytest.raises(ValueError):
-        sim.integ.q[0] = 1.0  # would bypass the integrator's cached HHT vectors
-    q = sim.integ.q.copy()
+        sim.integ.q[0] = 1.0  # computed from the stored rows: writing to it would change nothing
+    q, v, a = sim.integ.q.copy(), sim.integ.v.copy(), sim.integ.a.copy()
     sim.integ.q = q + 1e-3  # assignment through the property is the supported way
-    np.testing.assert_array_equal(sim.integ.q, q + 1e-3)
+    np.testing.assert_allclose(sim.integ.q, q + 1e-3, rtol=1e-14, atol=1e-18)
+    np.testing.assert_allclose(sim.integ.v, v, rtol=1e-12, atol=1e-15)
+    np.testing.assert_array_equal(sim.integ.a, a)
 
 
 def test_uplift_and_outputs_include_static_geometry(short_reference_model):

@@ -31,15 +31,15 @@ Newmark with gamma > 1/2 dissipates but is only first order.
 The iteration matrix S = M + (1+alpha) gamma dt C + (1+alpha) beta dt^2 K (3.60)
 is constant: it is factorized once per dt (LAPACK banded Cholesky, ``dpbtrf`` /
 ``dpbtrs``; measured faster than SuperLU for the catenary's narrow band, see
-README) and every step costs one banded solve, one sparse product with [K | C] and one
-dense product (dgemm) that applies the correctors and forms the next step's HHT-weighted
-vectors (state rows in two buffers used in turn).
+README) and every step costs one banded solve, one sparse product with [K | C] and the
+corrector update of the stored state rows in place (see :class:`Integrator`).
 """
 
 from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from operator import mul as _mul
 
 import numpy as np
 import scipy.sparse as sp
@@ -48,28 +48,7 @@ from scipy.linalg import blas, lapack
 from .errors import SolverError, ValidationError
 
 _ddot = blas.ddot
-
-
-def _gemm_rows(B_t: np.ndarray, X: np.ndarray, out: np.ndarray) -> None:
-    """out := B X for C-ordered row blocks X (k x n) and out (m x n), B_t = B^T Fortran-ordered.
-
-    BLAS dgemm on the transposed (Fortran-ordered) views writes ``out`` in place: one pass
-    over the state, no temporaries (``np.dot(B, X, out=out)`` is slower for these shapes).
-    """
-    blas.dgemm(1.0, X.T, B_t, c=out.T, overwrite_c=1)
-
-
-def _gemm_rows_checked() -> bool:
-    X, B = np.arange(8.0).reshape(2, 4), np.array([[1.0, 2.0], [3.0, 4.0], [5.0, 6.0]])
-    out = np.zeros((3, 4))
-    _gemm_rows(np.asfortranarray(B.T), X, out)
-    return bool(np.array_equal(out, B @ X))
-
-
-if not _gemm_rows_checked():  # pragma: no cover - a SciPy whose dgemm copied the output
-
-    def _gemm_rows(B_t, X, out):  # noqa: F811
-        np.dot(B_t.T, X, out=out)
+_daxpy = blas.daxpy  # y += a x, in place
 
 try:  # y += A x into a preallocated y (the public `A @ x` allocates; this is the hot loop)
     from scipy.sparse._sparsetools import csr_matvec as _sparsetools_csr_matvec
@@ -207,6 +186,28 @@ class Integrator:
 
     ``step`` advances exactly one step; loops live with the caller.  Time is
     ``t0 + n dt`` (never a running sum).
+
+    Notes
+    -----
+    **Stored state.**  The right-hand side of (3.59) needs ``K w_q + C w_v`` with the
+    HHT-weighted predictors ``w_q = (1+alpha) q* - alpha q``, ``w_v = (1+alpha) v* - alpha v``.
+    The integrator therefore stores, instead of (q, v, a), the rows ``u = -w_q``,
+    ``s = -w_v`` and ``a`` -- an invertible linear map of (q, v, a) (matrix ``R`` in
+    :meth:`set_dt`) -- plus a work row, four rows of one buffer.  Substituting q and v of
+    (u, s, a) into the correctors (3.53)/(3.64) gives
+
+        u+ = u + dt s + alpha c1 a - g_u a_{n+1},   s+ = s + alpha c2 a - g_s a_{n+1},
+
+    ``c1 = dt^2 (1/2 - beta)``, ``c2 = dt (1 - gamma)``,
+    ``g_u = (beta + (1+alpha) gamma) dt^2 + (1+alpha) c1``, ``g_s = gamma dt + (1+alpha) c2``:
+    an in-place update of two rows (BLAS ``daxpy``) while ``a_{n+1}``, computed in the
+    work row, becomes the acceleration row (the two rows swap roles every step).  One step
+    thus touches one 4-row buffer: the [K | C] product, the banded solve and the update
+    stay within the 2 MB cache of this machine with the matrices (measured faster than
+    updating q, v, a and forming w separately).  ``q``, ``v``, ``a`` are computed on access
+    (read-only arrays; assign through the properties); :meth:`combine` and :meth:`max_of`
+    read a few DOFs without temporaries.  The scheme is unchanged: same equations, same
+    results to round-off.
     """
 
     def __init__(self, M, C, K, dt, scheme: Scheme, q0=None, v0=None, f0=None, nonlinear=None, t0=0.0):
@@ -221,17 +222,12 @@ class Integrator:
         self.nonlinear = nonlinear
         self.t0 = float(t0)
         self.steps = 0
-        # Two state buffers of six rows (-w_q, -w_v, q, v, a, work) used in turn: a step reads
-        # one and writes the next with a single BLAS product (see ``step``); the work row
-        # holds the right-hand side, then a_{n+1}.
-        self._Y = np.zeros((6, n))
-        self._Ynext = np.zeros((6, n))
-        self._w_ok = False  # rows 0-1 of _Y hold -w of its state (q, v, a)
-        self._views: dict[int, list] = {}  # read-only row views per buffer (see _row)
-        if q0 is not None:
-            self._Y[2] = q0
-        if v0 is not None:
-            self._Y[3] = v0
+        # The state is stored as four rows of one buffer (class Notes): the two
+        # negated HHT-weighted vectors u = -w_q, s = -w_v (rows 1, 2: the input of the
+        # [K | C] product) and the acceleration a and the work row r (right-hand side, then
+        # a_{n+1}) in rows 0 and 3, which swap roles every step (``_parity``).
+        self._Y = np.zeros((4, n))
+        self._parity = 0  # 0: a in row 0, r in row 3; 1: a in row 3, r in row 0
         # [K | C] stacked: one sparse product per step gives K w_q + C w_v
         self._KC = sp.hstack([self.K, self.C], format="csr")
         self._KC.sort_indices()
@@ -243,31 +239,77 @@ class Integrator:
         self.steps_at_dt = 0
         self.dt = None
         self.set_dt(dt)
+        q = np.zeros(n) if q0 is None else np.array(q0, dtype=float)
+        v = np.zeros(n) if v0 is None else np.array(v0, dtype=float)
         # initial acceleration, eq. (3.61)
-        r = -(self.K @ self.q + self.C @ self.v)
+        r = -(self.K @ q + self.C @ v)
         if f0 is not None:
             r += f0
         if nonlinear is not None:
-            r -= nonlinear.force(self.q)
-        self._Y[4] = BandedSPD(self.M, "mass matrix").solve(r) if np.any(r) else 0.0
+            r -= nonlinear.force(q)
+        a = BandedSPD(self.M, "mass matrix").solve(r) if np.any(r) else np.zeros(n)
+        self._store(q, v, a)
 
-    # state rows: read-only views of the current buffer (assigning through the property
-    # copies into it); valid until the next step
-    def _row(self, i: int) -> np.ndarray:
-        views = self._views.get(id(self._Y))
-        if views is None:  # once per buffer: read-only views of its rows
-            views = self._views[id(self._Y)] = [self._Y[k] for k in range(6)]
-            for view in views:
-                view.flags.writeable = False
-        return views[i]
+    # -- state representation ---------------------------------------------------------------------
+    def _rows(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """Views (a, u, s, r) of the buffer for the current parity."""
+        Y = self._Y
+        return (Y[0], Y[1], Y[2], Y[3]) if self._parity == 0 else (Y[3], Y[1], Y[2], Y[0])
 
-    def _set_row(self, i: int, value) -> None:
-        self._Y[i] = value
-        self._w_ok = False
+    def _store(self, q, v, a) -> None:
+        """Write the physical state (q, v, a) into the stored rows; the work row is zeroed."""
+        ra, ru, rs, rr = self._rows()
+        (wq, wv, wa), (_, vv, va) = self._R[0], self._R[1]
+        ra[:] = a
+        np.multiply(q, wq, out=ru)
+        ru += wv * v
+        ru += wa * a
+        np.multiply(v, vv, out=rs)
+        rs += va * a
+        rr[:] = 0.0
 
-    q = property(lambda self: self._row(2), lambda self, v: self._set_row(2, v))
-    v = property(lambda self: self._row(3), lambda self, v: self._set_row(3, v))
-    a = property(lambda self: self._row(4), lambda self, v: self._set_row(4, v))
+    def _physical(self, k: int) -> np.ndarray:
+        """Row k of the physical state (0: q, 1: v, 2: a) as a new read-only array."""
+        ra, ru, rs, _ = self._rows()
+        if k == 2:
+            out = ra.copy()
+        else:
+            cu, cs, ca = self._Rinv[k]
+            out = cu * ru + cs * rs
+            out += ca * ra
+        out.flags.writeable = False
+        return out
+
+    def _set_physical(self, k: int, value) -> None:
+        phys = [self._physical(0), self._physical(1), self._physical(2)]
+        phys[k] = np.broadcast_to(np.asarray(value, dtype=float), (self.n,))
+        self._store(*phys)
+
+    #: Physical state rows, computed on access (read-only arrays; assign through the property).
+    q = property(lambda self: self._physical(0), lambda self, v: self._set_physical(0, v))
+    v = property(lambda self: self._physical(1), lambda self, v: self._set_physical(1, v))
+    a = property(lambda self: self._physical(2), lambda self, v: self._set_physical(2, v))
+
+    def combine(self, k: int, idx, weights) -> float:
+        """sum_i weights_i * (q, v or a for k = 0, 1, 2)[idx_i]: a few DOFs, no array temporaries.
+
+        The per-step read-out path (contact point, supports, probes).
+        """
+        ra, ru, rs, _ = self._rows()
+        if k == 2:
+            return float(sum(map(_mul, weights, map(ra.item, idx))))
+        cu, cs, ca = self._Rinv_list[k]
+        iu, is_, ia = ru.item, rs.item, ra.item
+        return float(sum(w * (cu * iu(i) + cs * is_(i) + ca * ia(i)) for i, w in zip(idx, weights)))
+
+    def max_of(self, k: int, idx) -> float:
+        """max over a few DOFs of q, v or a (k = 0, 1, 2)."""
+        ra, ru, rs, _ = self._rows()
+        if k == 2:
+            return float(max(map(ra.item, idx)))
+        cu, cs, ca = self._Rinv_list[k]
+        iu, is_, ia = ru.item, rs.item, ra.item
+        return float(max(cu * iu(i) + cs * is_(i) + ca * ia(i) for i in idx))
 
     # -- set-up -----------------------------------------------------------------------------------
     def set_dt(self, dt: float) -> None:
@@ -277,6 +319,7 @@ class Integrator:
             raise ValidationError([f"dt: must be a positive finite time step [s], got {dt!r}"], "integrator")
         if self.dt == dt:
             return
+        phys = None if self.dt is None else (self._physical(0), self._physical(1), self._physical(2))
         al, be, ga = self.scheme.alpha, self.scheme.beta, self.scheme.gamma
         if dt not in self._factor_cache:
             S = self.M + (1.0 + al) * ga * dt * self.C + (1.0 + al) * be * dt * dt * self.K
@@ -286,18 +329,37 @@ class Integrator:
             self._t_at_dt = self.t
         self.steps_at_dt = 0
         self.dt = dt
+        p = 1.0 + al
         c1, c2 = dt * dt * (0.5 - be), dt * (1.0 - ga)
         #: q* = cq . (q, v, a), eq. (3.51)/(3.62)
         self.cq = np.array([1.0, dt, c1])
-        # -w = -[(1+al) q* - al q ; (1+al) v* - al v] as combinations of (q, v, a)
-        self._Aw = -np.array([[1.0, (1.0 + al) * dt, (1.0 + al) * c1], [0.0, 1.0, (1.0 + al) * c2]])
-        # new state (q, v, a)_{n+1} from (q, v, a, a_{n+1}), eqs. (3.53)/(3.64)
+        # stored (u, s, a) = R (q, v, a): u = -w_q = -[(1+al) q* - al q], s = -w_v = -[(1+al) v* - al v]
+        R = np.array([[-1.0, -p * dt, -p * c1], [0.0, -1.0, -p * c2], [0.0, 0.0, 1.0]])
+        Rinv = np.linalg.inv(R)  # unit-triangular up to signs: exact to round-off
+        self._R = R
+        self._Rinv = Rinv  # (q, v, a) from (u, s, a)
+        self._Rinv_list = Rinv.tolist()
+        # new state (q, v, a)_{n+1} from (q, v, a, a_{n+1}), eqs. (3.53)/(3.64), in stored rows:
+        # (u, s, a)_{n+1} = G (u, s, a, a_{n+1}) with G = R Cn diag(R^-1, 1)
         Cn = np.array([[1.0, dt, c1, be * dt * dt], [0.0, 1.0, c2, ga * dt], [0.0, 0.0, 0.0, 1.0]])
-        # one product gives the new state and the next step's -w from (q, v, a, a_{n+1}):
-        # rows (-w_q, -w_v, q, v, a)_{n+1} = [Aw Cn; Cn] (q, v, a, a_{n+1})_n
-        # (a sixth, zero row clears the next buffer's work row in the same pass)
-        self._Bt = np.asfortranarray(np.vstack([self._Aw @ Cn, Cn, np.zeros((1, 4))]).T)
-        self._w_ok = False
+        T = np.zeros((4, 4))
+        T[:3, :3] = Rinv
+        T[3, 3] = 1.0
+        # In stored rows (3.53)/(3.64) read u+ = u + dt s + al c1 a - g_u a_{n+1},
+        # s+ = s + al c2 a - g_s a_{n+1}, with g_u = (beta + (1+al) gamma) dt^2 + (1+al) c1,
+        # g_s = gamma dt + (1+al) c2 (substitute q, v of (u, s, a) into the correctors): an
+        # in-place update.  Checked against G = R Cn diag(R^-1, 1) computed directly.
+        g_u = (be + p * ga) * dt * dt + p * c1
+        g_s = ga * dt + p * c2
+        G = R @ Cn @ T
+        G_expected = np.array([[1.0, dt, al * c1, -g_u], [0.0, 1.0, al * c2, -g_s], [0.0, 0.0, 0.0, 1.0]])
+        if not np.allclose(G, G_expected, rtol=1e-12, atol=1e-15):  # pragma: no cover - algebra guard
+            raise SolverError(f"corrector update in stored rows inconsistent: {G} vs {G_expected}")
+        self._g = (dt, al * c1, -g_u, al * c2, -g_s)
+        #: q_{n+1} = q_next . (u, s, a, a_{n+1}) (the slack-dropper hook's predictor weights)
+        self.q_next = Cn[0] @ T
+        if phys is not None:
+            self._store(*phys)
         if self.nonlinear is not None:
             self.nonlinear.bind(self)
 
@@ -311,12 +373,6 @@ class Integrator:
         return self._S.solve(b)
 
     # -- stepping ---------------------------------------------------------------------------------
-    def _update_w(self) -> None:
-        """Rows 0-1: -w = -[(1+al) q* - al q ; (1+al) v* - al v] of the current state (if stale)."""
-        if not self._w_ok:
-            np.dot(self._Aw, self._Y[2:5], out=self._Y[0:2])
-            self._w_ok = True
-
     def step(self, f_idx=None, f_val=None, f_dense=None) -> None:
         """Advance one step with the external force at t_{n+1}.
 
@@ -324,17 +380,18 @@ class Integrator:
         values, e.g. a point load spread by the Hermite functions of one element; repeated
         indices add up) and/or dense (``f_dense``).
 
-        This is the hot loop: the right-hand side is one sparse product with [K | C] on
-        the HHT-weighted vectors left by the previous step, then one banded solve, the
-        slack correction, and one dense product (dgemm) for the correctors and the next
-        step's weighted vectors, written into the other state buffer.
+        This is the hot loop: one sparse product with [K | C] on the stored rows (u, s),
+        one banded solve, the slack correction, then the corrector update of (u, s) in
+        place (four or five BLAS ``daxpy``) while a_{n+1} simply becomes the acceleration
+        row (rows swap roles): the state stays in one 4-row buffer.
         """
         al = self.scheme.alpha
         Y = self._Y
-        if not self._w_ok:  # after set-up, set_dt or an assignment; else left by the last step
-            self._update_w()
-        rhs = Y[5]  # zero: cleared by the previous step's product, or at set-up / set_state
-        _csr_matvec(self._KC, Y[0:2].reshape(-1), rhs)  # rhs = -(K w_q + C w_v)
+        par = self._parity
+        ra, rr = (Y[0], Y[3]) if par == 0 else (Y[3], Y[0])
+        ru, rs = Y[1], Y[2]
+        rhs = rr  # zero (cleared when it last held the acceleration, or at set-up)
+        _csr_matvec(self._KC, Y[1:3].reshape(-1), rhs)  # rhs = -(K w_q + C w_v)
         # external forces (1+al) f_{n+1} - al f_n
         if f_idx is not None:
             for i, fv in zip(f_idx, f_val):
@@ -346,20 +403,24 @@ class Integrator:
                 rhs[i] -= al * fv
             if self._dense_f_prev is not None:
                 rhs -= al * self._dense_f_prev
-        X = Y[2:6]  # (q, v, a, rhs)
         if self.nonlinear is not None:
             self.nonlinear.add_previous(rhs, al)
         self._S.solve_inplace(rhs)  # rhs := a_{n+1} of the linear step
         if self.nonlinear is not None:
-            self.nonlinear.correct(X, rhs)  # in place: slack-dropper correction
+            self.nonlinear.correct(Y, rhs, par)  # in place: slack-dropper correction
         if not math.isfinite(_ddot(rhs, rhs)):
             raise SolverError(f"non-finite state at t = {self.t + self.dt:.6g} s")
-        # correctors (3.53)/(3.64) and the next step's -w in one BLAS product into the other
-        # buffer: rows (-w_q, -w_v, q, v, a, 0)_{n+1} = B (q, v, a, a_{n+1})_n, B = [Aw Cn; Cn; 0]
-        Z = self._Ynext
-        _gemm_rows(self._Bt, X, Z)
-        self._Y, self._Ynext = Z, Y
-        self._w_ok = True
+        # correctors (3.53)/(3.64) on the stored rows, in place (u first: it uses the old s)
+        gus, gua, gub, gsa, gsb = self._g
+        _daxpy(rs, ru, a=gus)
+        if gua:
+            _daxpy(ra, ru, a=gua)
+        _daxpy(rhs, ru, a=gub)
+        if gsa:
+            _daxpy(ra, rs, a=gsa)
+        _daxpy(rhs, rs, a=gsb)
+        ra.fill(0.0)  # the old acceleration row is the next work row
+        self._parity = 1 - par
         if f_idx is None:
             self._f_prev_idx, self._f_prev_val = (), ()
         else:
@@ -370,13 +431,17 @@ class Integrator:
 
     # -- state ------------------------------------------------------------------------------------
     def get_state(self) -> dict:
-        """Whole integrator state, copied (for FMU get/set state)."""
-        self._update_w()  # the next step's -w is part of the state (bitwise restarts)
+        """Whole integrator state, copied (for FMU get/set state).
+
+        ``q``, ``v``, ``a`` are the physical state; ``rows`` the stored rows (u, s, a), which
+        :meth:`set_state` restores bitwise.
+        """
+        ra, ru, rs, _ = self._rows()
         st = {
-            "w": self._Y[0:2].copy(),
-            "q": self._Y[2].copy(),
-            "v": self._Y[3].copy(),
-            "a": self._Y[4].copy(),
+            "rows": np.stack([ru, rs, ra]),
+            "q": self.q.copy(),
+            "v": self.v.copy(),
+            "a": self.a.copy(),
             "f_prev_idx": np.array(self._f_prev_idx, dtype=np.intp),
             "f_prev_val": np.array(self._f_prev_val, dtype=float),
             "f_prev_dense": None if self._dense_f_prev is None else self._dense_f_prev.copy(),
@@ -391,16 +456,14 @@ class Integrator:
 
     def set_state(self, st: dict) -> None:
         self.set_dt(st["dt"])  # factorization (cached); time restored below
-        self._Y[2] = st["q"]
-        self._Y[3] = st["v"]
-        self._Y[4] = st["a"]
-        self._Y[5] = 0.0  # the work row (right-hand side) starts each step at zero
-        w = st.get("w")
-        if w is not None and np.shape(w) == (2, self.n):
-            self._Y[0:2] = w
-            self._w_ok = True
+        rows = st.get("rows")
+        if rows is not None and np.shape(rows) == (3, self.n):
+            self._parity = 0
+            self._Y[1], self._Y[2], self._Y[0] = rows[0], rows[1], rows[2]
+            self._Y[3] = 0.0
         else:
-            self._w_ok = False
+            self._store(np.asarray(st["q"], dtype=float), np.asarray(st["v"], dtype=float),
+                        np.asarray(st["a"], dtype=float))
         self._f_prev_idx = tuple(int(i) for i in st["f_prev_idx"])
         self._f_prev_val = tuple(float(f) for f in st["f_prev_val"])
         fd = st.get("f_prev_dense")

@@ -121,14 +121,19 @@ class TensionOnlyLinks:
         self._Hl = H.tolist()  # for scalar access (Python floats)
         self._wbuf = np.empty(nd)
         self._alpha = integ.scheme.alpha
-        # q_{n+1} = q + dt v + dt^2 (1/2 - beta) a + beta dt^2 a_lin  (rows of X)
-        c4 = np.concatenate([integ.cq, [integ.scheme.beta * integ.dt**2]])
+        # q_{n+1} = q_next . (u, s, a, a_lin) (eqs. 3.51/3.53 in the integrator's stored rows);
+        # the buffer holds (a, u, s, r) or (r, u, s, a) by parity: one map per parity
+        wu, ws, wa, wr = integ.q_next
         rows = np.concatenate([np.repeat(cols, 4), np.repeat(cols, 4)])
         colx = np.concatenate([(np.arange(4)[None, :] * n + self.i_top[:, None]).ravel(),
                                (np.arange(4)[None, :] * n + self.i_bot[:, None]).ravel()])
-        vals = np.concatenate([(self.k[:, None] * c4[None, :]).ravel(), -(self.k[:, None] * c4[None, :]).ravel()])
-        self._W = sp.csr_matrix((vals, (rows, colx)), shape=(nd, 4 * n))
-        self._W.sum_duplicates()
+        self._W = []
+        for c4 in (np.array([wa, wu, ws, wr]), np.array([wr, wu, ws, wa])):
+            vals = np.concatenate([(self.k[:, None] * c4[None, :]).ravel(),
+                                   -(self.k[:, None] * c4[None, :]).ravel()])
+            W = sp.csr_matrix((vals, (rows, colx)), shape=(nd, 4 * n))
+            W.sum_duplicates()
+            self._W.append(W)
         self._w = np.empty(nd)
 
     def add_previous(self, rhs: np.ndarray, alpha: float) -> None:
@@ -139,21 +144,22 @@ class TensionOnlyLinks:
                 rhs[it[j]] += alpha * z[j]
                 rhs[ib[j]] -= alpha * z[j]
 
-    def correct(self, X: np.ndarray, a_lin: np.ndarray) -> None:
+    def correct(self, X: np.ndarray, a_lin: np.ndarray, parity: int = 0) -> None:
         """Converge the slack correction g(q_{n+1}) and apply it to ``a_lin`` in place.
 
-        ``X`` holds the state rows (q, v, a) at t_n and, in row 3, ``a_lin`` (the linear
-        step's acceleration); ``q_{n+1} = cq . X[:3] + beta dt^2 a_lin`` (eqs. 3.51/3.62,
-        the integrator's predictor weights ``cq`` are folded into the map built by
-        :meth:`bind`).  This runs every step, so the usual cases (no slack dropper, or one
-        next to the pantograph) take a handful of BLAS calls and list scans.
+        ``X`` is the integrator's 4-row state buffer at t_n, which holds ``a_lin`` (the
+        linear step's acceleration) in its work row; ``parity`` says which row that is.
+        ``q_{n+1}`` is a fixed combination of the rows (eqs. 3.51/3.62, the integrator's
+        ``q_next``), folded into the map built by :meth:`bind`.  This runs every step, so
+        the usual cases (no slack dropper, or one next to the pantograph) take a handful
+        of BLAS calls and list scans.
         """
         # Measured: right after the step's large BLAS calls, NumPy's reductions and index
         # functions on these ~100-element arrays run cold (several us each), while BLAS
         # calls and Python list operations stay fast; the decisions below use the latter.
         w_lin = self._w
         _dcopy(self.T0, w_lin)
-        _csr_matvec(self._W, X.reshape(-1), w_lin)  # would-be tensions of the linear step
+        _csr_matvec(self._W[parity], X.reshape(-1), w_lin)  # would-be tensions of the linear step
         wl = w_lin.tolist()
         w_min = min(wl)
         if w_min >= 0.0:  # all taut (the usual step away from the pantograph)

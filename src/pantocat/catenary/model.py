@@ -15,7 +15,6 @@ from __future__ import annotations
 
 import bisect
 import math
-from operator import mul as _mul
 from typing import NamedTuple
 
 import numpy as np
@@ -574,10 +573,10 @@ class CatenaryDynamics:
 
     def height_at(self, p: Point) -> float:
         """Contact-wire height (static + dynamic) at a prepared point."""
-        return p.z_static + sum(map(_mul, p.N, map(self.integ.q.item, p.idx)))
+        return p.z_static + self.integ.combine(0, p.idx, p.N)
 
     def velocity_at(self, p: Point) -> float:
-        return float(sum(map(_mul, p.N, map(self.integ.v.item, p.idx))))
+        return self.integ.combine(1, p.idx, p.N)
 
     def wire_height(self, x):
         """Contact-wire height at x: static geometry + dynamic displacement [m]."""
@@ -594,7 +593,7 @@ class CatenaryDynamics:
 
     def max_displacement(self, dofs: list[int]) -> float:
         """Largest dynamic displacement over a few reduced DOFs (a list of ints; per-step path)."""
-        return float(max(map(self.integ.q.item, dofs)))
+        return self.integ.max_of(0, dofs)
 
     def support_uplift(self) -> np.ndarray:
         """Dynamic contact-wire uplift at every support [m] (0 at fixed ends)."""
