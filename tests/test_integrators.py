@@ -136,3 +136,50 @@ def test_bad_parameters_are_named():
     M, C, K = _string_system(3)
     with pytest.raises(ValidationError, match="dt: must be a positive"):
         Integrator(M, C, K, -1e-3, Scheme.hht())
+
+
+def _reference_hht(M, C, K, dt, scheme, q, v, a, forces):
+    """The scheme written out in physical variables (eqs. 3.59, 3.61-3.64), dense, one step per force."""
+    al, be, ga = scheme.alpha, scheme.beta, scheme.gamma
+    S = M + (1 + al) * ga * dt * C + (1 + al) * be * dt * dt * K
+    f_prev = forces[0][0]
+    for f_prev, f in forces:
+        qs = q + dt * v + dt * dt * (0.5 - be) * a
+        vs = v + dt * (1 - ga) * a
+        rhs = (1 + al) * f - al * f_prev - (1 + al) * (C @ vs + K @ qs) + al * (C @ v + K @ q)
+        a = np.linalg.solve(S, rhs)
+        q, v = qs + be * dt * dt * a, vs + ga * dt * a
+    return q, v, a
+
+
+@pytest.mark.parametrize("scheme", [Scheme.newmark(), Scheme.hht(-0.1), Scheme.hht(-0.3)], ids=["newmark", "hht-0.1", "hht-0.3"])
+def test_stored_rows_step_equals_the_scheme_in_physical_variables_across_a_dt_change(scheme):
+    """The integrator's (u, s, a) rows and in-place correctors are the plain scheme, also when dt changes."""
+    rng = np.random.default_rng(7)
+    n = 12
+    A = rng.standard_normal((n, n))
+    Kd = A @ A.T + n * np.eye(n)
+    Md = np.diag(rng.uniform(0.5, 2.0, n))
+    Cd = 0.02 * Md + 1e-3 * Kd
+    q0, v0 = rng.standard_normal(n) * 1e-2, rng.standard_normal(n) * 1e-1
+    integ = Integrator(sp.csr_matrix(Md), sp.csr_matrix(Cd), sp.csr_matrix(Kd), 1e-2, scheme, q0=q0, v0=v0)
+    a0 = np.linalg.solve(Md, -(Kd @ q0 + Cd @ v0))
+    np.testing.assert_allclose(integ.a, a0, rtol=1e-12)
+    loads = [(i, rng.standard_normal()) for i in range(40)]
+    q, v, a, f_prev = q0, v0, a0, np.zeros(n)
+    for k, (i, fi) in enumerate(loads):
+        dt = 1e-2 if k < 25 else 4e-3
+        integ.set_dt(dt)
+        integ.step([i % n], [fi])
+        f = np.zeros(n)
+        f[i % n] = fi
+        q, v, a = _reference_hht(Md, Cd, Kd, dt, scheme, q, v, a, [(f_prev, f)])
+        f_prev = f
+    np.testing.assert_allclose(integ.q, q, rtol=1e-10, atol=1e-14)
+    np.testing.assert_allclose(integ.v, v, rtol=1e-10, atol=1e-13)
+    np.testing.assert_allclose(integ.a, a, rtol=1e-10, atol=1e-12)
+    # local reads agree with the full vectors
+    idx, w = [1, 4, 7], [0.2, -1.0, 0.5]
+    assert integ.combine(0, idx, w) == pytest.approx(float(np.dot(w, integ.q[idx])), rel=1e-13)
+    assert integ.combine(1, idx, w) == pytest.approx(float(np.dot(w, integ.v[idx])), rel=1e-13)
+    assert integ.max_of(0, idx) == pytest.approx(float(integ.q[idx].max()), rel=1e-13)
