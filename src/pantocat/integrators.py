@@ -296,11 +296,11 @@ class Integrator:
         The per-step read-out path (contact point, supports, probes).
         """
         ra, ru, rs, _ = self._rows()
-        if k == 2:
-            return float(sum(map(_mul, weights, map(ra.item, idx))))
-        cu, cs, ca = self._Rinv_list[k]
-        iu, is_, ia = ru.item, rs.item, ra.item
-        return float(sum(w * (cu * iu(i) + cs * is_(i) + ca * ia(i)) for i, w in zip(idx, weights)))
+        out = 0.0
+        for c, row in zip(self._Rinv_list[k], (ru, rs, ra)):  # sums run in C (map)
+            if c:
+                out += c * sum(map(_mul, weights, map(row.item, idx)))
+        return out
 
     def max_of(self, k: int, idx) -> float:
         """max over a few DOFs of q, v or a (k = 0, 1, 2)."""
@@ -335,7 +335,11 @@ class Integrator:
         self.cq = np.array([1.0, dt, c1])
         # stored (u, s, a) = R (q, v, a): u = -w_q = -[(1+al) q* - al q], s = -w_v = -[(1+al) v* - al v]
         R = np.array([[-1.0, -p * dt, -p * c1], [0.0, -1.0, -p * c2], [0.0, 0.0, 1.0]])
-        Rinv = np.linalg.inv(R)  # unit-triangular up to signs: exact to round-off
+        # its inverse, written out (exact zeros where they belong): q = -u + p dt s + (p^2 dt c2
+        # - p c1) a, v = -s - p c2 a
+        Rinv = np.array([[-1.0, p * dt, p * p * dt * c2 - p * c1], [0.0, -1.0, -p * c2], [0.0, 0.0, 1.0]])
+        if not np.allclose(Rinv @ R, np.eye(3), rtol=0.0, atol=1e-14):  # pragma: no cover - algebra guard
+            raise SolverError("stored-row map: inverse inconsistent")
         self._R = R
         self._Rinv = Rinv  # (q, v, a) from (u, s, a)
         self._Rinv_list = Rinv.tolist()
