@@ -296,11 +296,12 @@ class Integrator:
         The per-step read-out path (contact point, supports, probes).
         """
         ra, ru, rs, _ = self._rows()
-        out = 0.0
-        for c, row in zip(self._Rinv_list[k], (ru, rs, ra)):  # sums run in C (map)
-            if c:
-                out += c * sum(map(_mul, weights, map(row.item, idx)))
-        return out
+        if k == 2:
+            return float(sum(map(_mul, weights, map(ra.item, idx))))
+        # per DOF, as the rows were formed from (q, v, a): a state at rest reads exactly 0
+        cu, cs, ca = self._Rinv_list[k]
+        iu, is_, ia = ru.item, rs.item, ra.item
+        return float(sum(w * (cu * iu(i) + cs * is_(i) + ca * ia(i)) for i, w in zip(idx, weights)))
 
     def max_of(self, k: int, idx) -> float:
         """max over a few DOFs of q, v or a (k = 0, 1, 2)."""
