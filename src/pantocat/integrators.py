@@ -309,8 +309,8 @@ class Integrator:
         if k == 2:
             return float(max(map(ra.item, idx)))
         cu, cs, ca = self._Rinv_list[k]
-        iu, is_, ia = ru.item, rs.item, ra.item
-        return float(max(cu * iu(i) + cs * is_(i) + ca * ia(i) for i in idx))
+        return float(max(map(lambda u, s, a: cu * u + cs * s + ca * a,
+                             map(ru.item, idx), map(rs.item, idx), map(ra.item, idx))))
 
     # -- set-up -----------------------------------------------------------------------------------
     def set_dt(self, dt: float) -> None:
@@ -397,17 +397,22 @@ class Integrator:
         ru, rs = Y[1], Y[2]
         rhs = rr  # zero (cleared when it last held the acceleration, or at set-up)
         _csr_matvec(self._KC, Y[1:3].reshape(-1), rhs)  # rhs = -(K w_q + C w_v)
-        # external forces (1+al) f_{n+1} - al f_n
-        if f_idx is not None:
-            for i, fv in zip(f_idx, f_val):
-                rhs[i] += (1.0 + al) * fv
+        # external forces (1+al) f_{n+1} - al f_n; the sparse parts summed per DOF first (a
+        # moving load usually stays in one element for several steps: 4 updates, not 8)
+        if f_idx is not None or (al and self._f_prev_idx):
+            f = {}
+            if f_idx is not None:
+                for i, fv in zip(f_idx, f_val):
+                    f[i] = f.get(i, 0.0) + (1.0 + al) * fv
+            if al:
+                for i, fv in zip(self._f_prev_idx, self._f_prev_val):
+                    f[i] = f.get(i, 0.0) - al * fv
+            for i, fv in f.items():
+                rhs[i] += fv
         if f_dense is not None:
             rhs += (1.0 + al) * f_dense
-        if al:
-            for i, fv in zip(self._f_prev_idx, self._f_prev_val):
-                rhs[i] -= al * fv
-            if self._dense_f_prev is not None:
-                rhs -= al * self._dense_f_prev
+        if al and self._dense_f_prev is not None:
+            rhs -= al * self._dense_f_prev
         if self.nonlinear is not None:
             self.nonlinear.add_previous(rhs, al)
         self._S.solve_inplace(rhs)  # rhs := a_{n+1} of the linear step
