@@ -332,8 +332,6 @@ class Integrator:
         self.dt = dt
         p = 1.0 + al
         c1, c2 = dt * dt * (0.5 - be), dt * (1.0 - ga)
-        #: q* = cq . (q, v, a), eq. (3.51)/(3.62)
-        self.cq = np.array([1.0, dt, c1])
         # stored (u, s, a) = R (q, v, a): u = -w_q = -[(1+al) q* - al q], s = -w_v = -[(1+al) v* - al v]
         R = np.array([[-1.0, -p * dt, -p * c1], [0.0, -1.0, -p * c2], [0.0, 0.0, 1.0]])
         # its inverse, written out (exact zeros where they belong): q = -u + p dt s + (p^2 dt c2
