@@ -739,14 +739,14 @@ class Cosimulation:
         its: list[int] = []
         rigid_probes = None if self.cat is not None else list(self.wire.probe_z) + [0.0] * npb
 
-        def record(i, ti, cat_out, pan_out, k):
+        def record(ti, cat_out, pan_out, k):
             t_rows.append(ti)
             cat_rows.append(cat_out if rigid_probes is None else list(cat_out[:4]) + rigid_probes)
             pan_rows.append(pan_out)
             its.append(k)
 
         cat_out, F_cur, z_h, v_h = self._init
-        record(0, self.t0, cat_out, (F_cur, z_h, v_h), 0)
+        record(self.t0, cat_out, (F_cur, z_h, v_h), 0)
         self._J = None
         if progress is None:
             progress = sys.stderr.isatty()
@@ -780,7 +780,7 @@ class Cosimulation:
                     c_out = self._cat_step(tn, F_cur)
                     p_out = self._pan_step(tn, z_old, v_old)
                     k = 1
-                record(n + 1, t_next, c_out, p_out, k)
+                record(t_next, c_out, p_out, k)
                 F_cur = p_out[0]
                 done = n + 1
                 bar.update(1)
