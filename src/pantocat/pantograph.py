@@ -274,7 +274,6 @@ class PantographModel:
         en[-1] = 1.0
         self._en = en
         self._cache: dict[tuple[float, bool], tuple[np.ndarray, np.ndarray]] = {}
-        self._tcache: dict[tuple[float, bool], np.ndarray] = {}
         self._trows: dict[tuple[float, bool], list] = {}
         self.initialize(0.0)
 
@@ -323,30 +322,19 @@ class PantographModel:
             self._cache[key] = hit
         return hit
 
-    def _transition(self, dt: float, contact: bool) -> np.ndarray:
+    def _transition(self, dt: float, contact: bool) -> list:
         """``[Phi | Gamma0[:, :2] | Gamma0[:, 2:] g | Gamma1[:, :2]]``: one product per step.
 
-        Cached per (dt, contact state); cleared when the anchor forces ``g`` change
+        As a list of rows of Python floats (the step runs in floats, see :meth:`step`),
+        cached per (dt, contact state); cleared when the anchor forces ``g`` change
         (initialize, set_state).
         """
         key = (dt, contact)
-        T = self._tcache.get(key)
-        if T is None:
-            phi, gam0, gam1 = self._discrete(dt, contact)
-            T = np.hstack([phi, gam0[:, :2], (gam0[:, 2:] @ self._g)[:, None], gam1[:, :2]])
-            if len(self._tcache) > 64:
-                self._tcache.clear()
-                self._trows.clear()
-            self._tcache[key] = T
-        return T
-
-    def _transition_rows(self, dt: float, contact: bool) -> list:
-        """:meth:`_transition` as a list of rows of Python floats (cached alongside it)."""
-        key = (dt, contact)
         rows = self._trows.get(key)
         if rows is None:
-            rows = self._transition(dt, contact).tolist()
-            if len(self._trows) > 64:
+            phi, gam0, gam1 = self._discrete(dt, contact)
+            rows = np.hstack([phi, gam0[:, :2], (gam0[:, 2:] @ self._g)[:, None], gam1[:, :2]]).tolist()
+            if len(self._trows) > 64:  # variable-step masters: keep the cache bounded
                 self._trows.clear()
             self._trows[key] = rows
         return rows
@@ -385,7 +373,6 @@ class PantographModel:
         if not np.isclose(f, F0, rtol=1e-9, atol=1e-9 * max(1.0, abs(F0))):
             raise SolverError(f"static equilibrium gives contact force {f} N instead of F0 = {F0} N")
         self._g = g
-        self._tcache = {}
         self._trows = {}
         self._x = [float(zi) for zi in z] + [0.0] * self._n  # state (z, v) as Python floats
         self._zw = zw
@@ -419,10 +406,10 @@ class PantographModel:
         # the 2N x (2N + 5) product in Python floats: for these few numbers it beats NumPy's
         # call overhead, which runs cold next to a large FE catenary step (measured)
         y = self._x + list(u)
-        xn = [sum(map(_mul, row, y)) for row in self._transition_rows(dt, True)]
+        xn = [sum(map(_mul, row, y)) for row in self._transition(dt, True)]
         contact = True
         if self.unilateral and self.kc * (xn[n - 1] - zw) + self.dc * (xn[2 * n - 1] - vw) < 0.0:
-            xn = [sum(map(_mul, row, y)) for row in self._transition_rows(dt, False)]
+            xn = [sum(map(_mul, row, y)) for row in self._transition(dt, False)]
             contact = False
         if not math.isfinite(sum(xn)):
             raise SolverError(f"non-finite pantograph state at t = {self._t + dt} s")
@@ -497,7 +484,6 @@ class PantographModel:
         self._x = np.asarray(state["z"], dtype=float).tolist() + np.asarray(state["v"], dtype=float).tolist()
         g = np.array(state["g"], dtype=float)
         if not np.array_equal(g, self._g):
-            self._tcache = {}
             self._trows = {}
         self._g = g
         self._zw = float(state["z_wire"])
