@@ -183,3 +183,12 @@ def test_stored_rows_step_equals_the_scheme_in_physical_variables_across_a_dt_ch
     assert integ.combine(0, idx, w) == pytest.approx(float(np.dot(w, integ.q[idx])), rel=1e-13)
     assert integ.combine(1, idx, w) == pytest.approx(float(np.dot(w, integ.v[idx])), rel=1e-13)
     assert integ.max_of(0, idx) == pytest.approx(float(integ.q[idx].max()), rel=1e-13)
+    # a state given by its physical rows (no stored rows) restores the same state
+    st = integ.get_state()
+    q1, v1, a1 = integ.q.copy(), integ.v.copy(), integ.a.copy()
+    phys = {k: val for k, val in st.items() if k != "rows"} | {"q": q1, "v": v1, "a": a1}
+    integ.step([0], [1.0])
+    integ.set_state(phys)
+    np.testing.assert_allclose(integ.q, q1, rtol=1e-13, atol=1e-16)
+    np.testing.assert_allclose(integ.v, v1, rtol=1e-13, atol=1e-15)
+    np.testing.assert_array_equal(integ.a, a1)

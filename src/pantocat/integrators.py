@@ -39,7 +39,6 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from operator import mul as _mul
 
 import numpy as np
 import scipy.sparse as sp
@@ -259,7 +258,7 @@ class Integrator:
     def _store(self, q, v, a) -> None:
         """Write the physical state (q, v, a) into the stored rows; the work row is zeroed."""
         ra, ru, rs, rr = self._rows()
-        (wq, wv, wa), (_, vv, va) = self._R[0], self._R[1]
+        (wq, wv, wa), (_, vv, va) = self._R[0], self._R[1]  # rows of R (Python floats)
         ra[:] = a
         np.multiply(q, wq, out=ru)
         ru += wv * v
@@ -296,19 +295,15 @@ class Integrator:
         The per-step read-out path (contact point, supports, probes).
         """
         ra, ru, rs, _ = self._rows()
-        if k == 2:
-            return float(sum(map(_mul, weights, map(ra.item, idx))))
         # per DOF, as the rows were formed from (q, v, a): a state at rest reads exactly 0
-        cu, cs, ca = self._Rinv_list[k]
+        cu, cs, ca = self._Rinv[k]
         iu, is_, ia = ru.item, rs.item, ra.item
         return float(sum(w * (cu * iu(i) + cs * is_(i) + ca * ia(i)) for i, w in zip(idx, weights)))
 
     def max_of(self, k: int, idx) -> float:
         """max over a few DOFs of q, v or a (k = 0, 1, 2)."""
         ra, ru, rs, _ = self._rows()
-        if k == 2:
-            return float(max(map(ra.item, idx)))
-        cu, cs, ca = self._Rinv_list[k]
+        cu, cs, ca = self._Rinv[k]
         return float(max(map(lambda u, s, a: cu * u + cs * s + ca * a,
                              map(ru.item, idx), map(rs.item, idx), map(ra.item, idx))))
 
@@ -333,34 +328,20 @@ class Integrator:
         p = 1.0 + al
         c1, c2 = dt * dt * (0.5 - be), dt * (1.0 - ga)
         # stored (u, s, a) = R (q, v, a): u = -w_q = -[(1+al) q* - al q], s = -w_v = -[(1+al) v* - al v]
-        R = np.array([[-1.0, -p * dt, -p * c1], [0.0, -1.0, -p * c2], [0.0, 0.0, 1.0]])
-        # its inverse, written out (exact zeros where they belong): q = -u + p dt s + (p^2 dt c2
-        # - p c1) a, v = -s - p c2 a
-        Rinv = np.array([[-1.0, p * dt, p * p * dt * c2 - p * c1], [0.0, -1.0, -p * c2], [0.0, 0.0, 1.0]])
-        if not np.allclose(Rinv @ R, np.eye(3), rtol=0.0, atol=1e-14):  # pragma: no cover - algebra guard
-            raise SolverError("stored-row map: inverse inconsistent")
-        self._R = R
-        self._Rinv = Rinv  # (q, v, a) from (u, s, a)
-        self._Rinv_list = Rinv.tolist()
-        # new state (q, v, a)_{n+1} from (q, v, a, a_{n+1}), eqs. (3.53)/(3.64), in stored rows:
-        # (u, s, a)_{n+1} = G (u, s, a, a_{n+1}) with G = R Cn diag(R^-1, 1)
-        Cn = np.array([[1.0, dt, c1, be * dt * dt], [0.0, 1.0, c2, ga * dt], [0.0, 0.0, 0.0, 1.0]])
-        T = np.zeros((4, 4))
-        T[:3, :3] = Rinv
-        T[3, 3] = 1.0
-        # In stored rows (3.53)/(3.64) read u+ = u + dt s + al c1 a - g_u a_{n+1},
-        # s+ = s + al c2 a - g_s a_{n+1}, with g_u = (beta + (1+al) gamma) dt^2 + (1+al) c1,
-        # g_s = gamma dt + (1+al) c2 (substitute q, v of (u, s, a) into the correctors): an
-        # in-place update.  Checked against G = R Cn diag(R^-1, 1) computed directly.
+        self._R = [[-1.0, -p * dt, -p * c1], [0.0, -1.0, -p * c2], [0.0, 0.0, 1.0]]
+        # its inverse (exact zeros where they belong): q = -u + p dt s + (p^2 dt c2 - p c1) a,
+        # v = -s - p c2 a
+        self._Rinv = [[-1.0, p * dt, p * p * dt * c2 - p * c1], [0.0, -1.0, -p * c2], [0.0, 0.0, 1.0]]
+        # In stored rows the correctors (3.53)/(3.64) read u+ = u + dt s + al c1 a - g_u a_{n+1},
+        # s+ = s + al c2 a - g_s a_{n+1} (class Notes): an in-place update.  Tested against the
+        # scheme written out in physical variables.
         g_u = (be + p * ga) * dt * dt + p * c1
         g_s = ga * dt + p * c2
-        G = R @ Cn @ T
-        G_expected = np.array([[1.0, dt, al * c1, -g_u], [0.0, 1.0, al * c2, -g_s], [0.0, 0.0, 0.0, 1.0]])
-        if not np.allclose(G, G_expected, rtol=1e-12, atol=1e-15):  # pragma: no cover - algebra guard
-            raise SolverError(f"corrector update in stored rows inconsistent: {G} vs {G_expected}")
         self._g = (dt, al * c1, -g_u, al * c2, -g_s)
-        #: q_{n+1} = q_next . (u, s, a, a_{n+1}) (the slack-dropper hook's predictor weights)
-        self.q_next = Cn[0] @ T
+        #: q_{n+1} = q_next . (u, s, a, a_{n+1}) (eq. 3.53 with q of (u, s, a); the slack-dropper
+        #: hook's predictor weights): q + dt v + c1 a + beta dt^2 a_{n+1}
+        rq, rv = self._Rinv[0], self._Rinv[1]
+        self.q_next = np.array([rq[0], rq[1] + dt * rv[1], rq[2] + dt * rv[2] + c1, be * dt * dt])
         if phys is not None:
             self._store(*phys)
         if self.nonlinear is not None:
@@ -441,15 +422,12 @@ class Integrator:
     def get_state(self) -> dict:
         """Whole integrator state, copied (for FMU get/set state).
 
-        ``q``, ``v``, ``a`` are the physical state; ``rows`` the stored rows (u, s, a), which
-        :meth:`set_state` restores bitwise.
+        ``rows`` are the stored rows (u, s, a), which :meth:`set_state` restores bitwise (the
+        physical q, v, a follow from them: the properties).
         """
         ra, ru, rs, _ = self._rows()
         st = {
             "rows": np.stack([ru, rs, ra]),
-            "q": self.q.copy(),
-            "v": self.v.copy(),
-            "a": self.a.copy(),
             "f_prev_idx": np.array(self._f_prev_idx, dtype=np.intp),
             "f_prev_val": np.array(self._f_prev_val, dtype=float),
             "f_prev_dense": None if self._dense_f_prev is None else self._dense_f_prev.copy(),
@@ -463,6 +441,8 @@ class Integrator:
         return st
 
     def set_state(self, st: dict) -> None:
+        """Restore :meth:`get_state`; a dict with the physical ``q``, ``v``, ``a`` instead of
+        ``rows`` is accepted too."""
         self.set_dt(st["dt"])  # factorization (cached); time restored below
         rows = st.get("rows")
         if rows is not None and np.shape(rows) == (3, self.n):
