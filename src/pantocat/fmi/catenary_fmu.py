@@ -185,8 +185,7 @@ class Catenary(PantocatSlave):
             sim.set_dt(h)
         if self.n_pantographs == 1:  # the per-step path of the usual single-pantograph FMU
             x = v[self._x0n[0]] + dx
-            if not self._lo <= x <= self._hi:
-                self._check_on_line(0, x, t + h)
+            self._check_on_line(0, x, t + h)
             point = self.model.point(x)
             sim.step_point(point, v[self._Fn[0]])
             xs, points = (x,), (point,)
