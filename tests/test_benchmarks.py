@@ -5,6 +5,7 @@ from __future__ import annotations
 import re
 import sys
 
+import numpy as np
 import pytest
 
 from fmu_helpers import TESTS, built_fmus  # noqa: F401
@@ -43,8 +44,10 @@ def test_lower_bound_times_the_step_kernels_on_the_run_matrices():
 
     sim = CatenaryModel(reference_description(n_spans=2), element_length=1.0).dynamics(1e-3)
     lb = bench_catenary.LowerBound(sim)
-    assert lb._KC is sim.integ._KC and lb._S is sim.integ._S
-    assert lb.run(0) >= 0.0 and lb.run(10) > 0.0
+    lb.run(3)
+    # each timed step is the run's own right-hand-side product and banded solve
+    expected = sim.integ.solve(sim.integ._KC @ lb._w)
+    np.testing.assert_allclose(lb._rhs, expected, rtol=1e-12, atol=1e-12 * np.abs(expected).max())
 
 
 def test_cosimulation_benchmark_runs_the_scenario_through_both_fmus(built_fmus, tmp_path, capsys):
