@@ -6,7 +6,8 @@ See :mod:`pantocat.cosim.orchestrator` for the coupling schemes and the
 stability limit of the explicit mode.
 """
 
-from .orchestrator import (
+from .orchestrator import (  # __all__: the package re-exports exactly the module's names
+    __all__,
     CosimError,
     CosimResult,
     Cosimulation,
@@ -17,15 +18,3 @@ from .orchestrator import (
     explicit_growth,
     run_scenario,
 )
-
-__all__ = [
-    "CosimError",
-    "CosimResult",
-    "Cosimulation",
-    "FmuSlave",
-    "RigidWire",
-    "EXPLICIT_LIMIT",
-    "coupling_growth",
-    "explicit_growth",
-    "run_scenario",
-]
