@@ -18,7 +18,8 @@ three alike; each total is the best of ``--repeat`` (default 3) such runs:
 * DOFs, steps, wall time, simulated time / wall time;
 * the lower bound: the bare factorized solve plus the right-hand-side products
   of one step (the banded Cholesky back-substitution with the iteration matrix
-  and the [K | C] product), times the number of steps;
+  and the stiffness product -- K alone with Rayleigh damping, see
+  ``pantocat.integrators``), times the number of steps;
 * co-simulation cost / lower bound, and the in-process solver (no FMI) cost /
   lower bound, which splits the overhead into solver bookkeeping and FMI.
 
@@ -42,7 +43,8 @@ sys.path.insert(0, str(ROOT))
 
 
 class LowerBound:
-    """The bare per-step kernels of a run: the [K | C] product into the right-hand side,
+    """The bare per-step kernels of a run: the right-hand-side product (K, with the Rayleigh
+    split of ``pantocat.integrators``; [K | C] without it),
     then the banded Cholesky back-substitution, in place on preallocated vectors (the same
     kernels as the step, without allocation or Python-level sparse dispatch)."""
 
@@ -51,13 +53,13 @@ class LowerBound:
 
         integ = sim.integ
         self._matvec = _csr_matvec
-        self._KC, self._S = integ._KC, integ._S
+        self._KD, self._S = integ._KD, integ._S
         self._w = np.random.default_rng(0).standard_normal(2 * integ.n)
         self._rhs = np.zeros(integ.n)
 
     def run(self, steps: int) -> float:
         """Wall time of ``steps`` bare steps [s]."""
-        matvec, KC, S, w, rhs = self._matvec, self._KC, self._S, self._w, self._rhs
+        matvec, KC, S, w, rhs = self._matvec, self._KD, self._S, self._w, self._rhs
         t0 = time.perf_counter()
         for _ in range(steps):
             rhs.fill(0.0)

@@ -46,7 +46,7 @@ def test_lower_bound_times_the_step_kernels_on_the_run_matrices():
     lb = bench_catenary.LowerBound(sim)
     lb.run(3)
     # each timed step is the run's own right-hand-side product and banded solve
-    expected = sim.integ.solve(sim.integ._KC @ lb._w)
+    expected = sim.integ.solve(sim.integ._KD @ lb._w)
     np.testing.assert_allclose(lb._rhs, expected, rtol=1e-12, atol=1e-12 * np.abs(expected).max())
 
 

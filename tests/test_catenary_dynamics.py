@@ -174,3 +174,26 @@ def test_absorbing_end_does_not_reflect_string_waves(end, reflects):
         assert reflected > 0.9 * incident
     else:
         assert reflected < 2e-3 * incident
+
+
+def test_rayleigh_split_product_equals_the_k_c_product(short_reference_model):
+    """The step's K-only product (C = a0 M + a1 K eliminated through S, integrators Notes) gives
+    the same run as the [K | C] product, to round-off, slack droppers included."""
+    from pantocat.catenary.model import UNDERFLOW_GUARD
+    from pantocat.integrators import Integrator
+
+    m = short_reference_model
+    assert m.desc.rayleigh_alpha > 0 and m.desc.rayleigh_beta > 0  # the reference model damps both ways
+    fast = m.dynamics(1e-3)
+    q0 = np.full(m.n_free, UNDERFLOW_GUARD)
+    plain = Integrator(m.M, m.C, m.K, 1e-3, fast.scheme, q0=q0, nonlinear=m.dropper_links())
+    assert fast.integ._KD.nnz == m.K.nnz < plain._KD.nnz
+    for n in range(400):
+        p = m.point(20.0 + 88.9 * (n + 1) * 1e-3)
+        f = [Nk * 400.0 for Nk in p.N]  # large enough to slacken droppers
+        fast.integ.step(p.idx, f)
+        plain.step(p.idx, f)
+    assert fast.links.total_iterations > 0
+    scale = np.abs(plain.q).max()
+    np.testing.assert_allclose(fast.integ.q, plain.q, rtol=0, atol=1e-10 * scale)
+    np.testing.assert_allclose(fast.integ.v, plain.v, rtol=0, atol=1e-9 * np.abs(plain.v).max())

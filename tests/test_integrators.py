@@ -152,17 +152,27 @@ def _reference_hht(M, C, K, dt, scheme, q, v, a, forces):
     return q, v, a
 
 
+@pytest.mark.parametrize("rayleigh", [None, (0.02, 1e-3), (0.05, 0.0)], ids=["C-product", "rayleigh-split", "other-split"])
 @pytest.mark.parametrize("scheme", [Scheme.newmark(), Scheme.hht(-0.1), Scheme.hht(-0.3)], ids=["newmark", "hht-0.1", "hht-0.3"])
-def test_stored_rows_step_equals_the_scheme_in_physical_variables_across_a_dt_change(scheme):
-    """The integrator's (u, s, a) rows and in-place correctors are the plain scheme, also when dt changes."""
+def test_stored_rows_step_equals_the_scheme_in_physical_variables_across_a_dt_change(scheme, rayleigh):
+    """The integrator's (u~, s, a) rows and in-place correctors are the plain scheme, also when dt
+    changes -- with the [K | C] product, and with the Rayleigh split C = a0 M + a1 K + D (exact for
+    any split: D is the rest)."""
     rng = np.random.default_rng(7)
     n = 12
     A = rng.standard_normal((n, n))
     Kd = A @ A.T + n * np.eye(n)
     Md = np.diag(rng.uniform(0.5, 2.0, n))
     Cd = 0.02 * Md + 1e-3 * Kd
+    Cd[0, 0] += 3.0  # two end dashpots: the sparse rest D of the Rayleigh split
+    Cd[-1, -1] += 5.0
     q0, v0 = rng.standard_normal(n) * 1e-2, rng.standard_normal(n) * 1e-1
-    integ = Integrator(sp.csr_matrix(Md), sp.csr_matrix(Cd), sp.csr_matrix(Kd), 1e-2, scheme, q0=q0, v0=v0)
+    integ = Integrator(sp.csr_matrix(Md), sp.csr_matrix(Cd), sp.csr_matrix(Kd), 1e-2, scheme, q0=q0, v0=v0,
+                       rayleigh=rayleigh)
+    if rayleigh == (0.02, 1e-3):  # the per-step product is K and the two dashpots, not [K | C]
+        assert integ._KD.nnz == n * n + 2
+    else:
+        assert integ._KD.nnz == 2 * n * n
     a0 = np.linalg.solve(Md, -(Kd @ q0 + Cd @ v0))
     np.testing.assert_allclose(integ.a, a0, rtol=1e-12)
     loads = [(i, rng.standard_normal()) for i in range(40)]

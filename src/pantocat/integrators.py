@@ -31,8 +31,10 @@ Newmark with gamma > 1/2 dissipates but is only first order.
 The iteration matrix S = M + (1+alpha) gamma dt C + (1+alpha) beta dt^2 K (3.60)
 is constant: it is factorized once per dt (LAPACK banded Cholesky, ``dpbtrf`` /
 ``dpbtrs``; measured faster than SuperLU for the catenary's narrow band, see
-README) and every step costs one banded solve, one sparse product with [K | C] and the
-corrector update of the stored state rows in place (see :class:`Integrator`).
+README) and every step costs one banded solve, one sparse product and the corrector
+update of the stored state rows in place (see :class:`Integrator`).  With Rayleigh
+damping C = a0 M + a1 K (+ a sparse rest D, eq. 3.41) the product needs K only,
+not [K | C]: half the per-step product (see the class Notes).
 """
 
 from __future__ import annotations
@@ -182,6 +184,9 @@ class Integrator:
     nonlinear : optional internal-force correction g(q) with the protocol of
         :class:`pantocat.catenary.dropper.TensionOnlyLinks` (``bind``, ``add_previous``,
         ``correct``, ``get_state``, ``set_state``)
+    rayleigh : optional (a0, a1) with C = a0 M + a1 K + D, D sparse (e.g. Rayleigh damping
+        (3.41) plus a few dashpots): the per-step product then needs K and D only (Notes).
+        Any (a0, a1) is exact -- D is the rest -- and the default (0, 0) takes D = C.
 
     ``step`` advances exactly one step; loops live with the caller.  Time is
     ``t0 + n dt`` (never a running sum).
@@ -201,15 +206,30 @@ class Integrator:
     ``g_u = (beta + (1+alpha) gamma) dt^2 + (1+alpha) c1``, ``g_s = gamma dt + (1+alpha) c2``:
     an in-place update of two rows (BLAS ``daxpy``) while ``a_{n+1}``, computed in the
     work row, becomes the acceleration row (the two rows swap roles every step).  One step
-    thus touches one 4-row buffer: the [K | C] product, the banded solve and the update
-    stay within the 2 MB cache of this machine with the matrices (measured faster than
+    thus touches one 4-row buffer: the product, the banded solve and the update stay
+    within the 2 MB cache of this machine with the matrices (measured faster than
     updating q, v, a and forming w separately).  ``q``, ``v``, ``a`` are computed on access
     (read-only arrays; assign through the properties); :meth:`combine` and :meth:`max_of`
     read a few DOFs without temporaries.  The scheme is unchanged: same equations, same
     results to round-off.
+
+    **Rayleigh damping.**  With C = a0 M + a1 K + D, S = mu M + kappa K + g' D where
+    ``g' = (1+alpha) gamma dt``, ``mu = 1 + g' a0``, ``kappa = g' a1 + (1+alpha) beta dt^2``.
+    Eliminating M s = (S s - kappa K s - g' D s) / mu from the right-hand side
+    ``K u + C s + f`` gives
+
+        a_{n+1} = S^{-1} [K (u + lambda s) + D s / mu + f] + sigma s,
+        lambda = a1 - a0 kappa / mu,   sigma = a0 / mu:
+
+    storing ``u~ = u + lambda s`` in place of u, the product is ``[K | D/mu] (u~, s)``
+    (K's pattern plus the few entries of D, half of [K | C]) and the S s term is one
+    ``daxpy``; the correctors keep their form with ``g_u``, ``alpha c1`` replaced by
+    ``g_u + lambda g_s``, ``alpha (c1 + lambda c2)``.  Exact algebra (round-off changes
+    only); tested against the scheme in physical variables.
     """
 
-    def __init__(self, M, C, K, dt, scheme: Scheme, q0=None, v0=None, f0=None, nonlinear=None, t0=0.0):
+    def __init__(self, M, C, K, dt, scheme: Scheme, q0=None, v0=None, f0=None, nonlinear=None, t0=0.0,
+                 rayleigh: tuple[float, float] | None = None):
         if not (isinstance(dt, (int, float)) and math.isfinite(dt) and dt > 0):
             raise ValidationError([f"dt: must be a positive finite time step [s], got {dt!r}"], "integrator")
         self.M = sp.csr_matrix(M)
@@ -222,14 +242,20 @@ class Integrator:
         self.t0 = float(t0)
         self.steps = 0
         # The state is stored as four rows of one buffer (class Notes): the two
-        # negated HHT-weighted vectors u = -w_q, s = -w_v (rows 1, 2: the input of the
-        # [K | C] product) and the acceleration a and the work row r (right-hand side, then
+        # negated HHT-weighted vectors u~ = -w_q - lambda w_v, s = -w_v (rows 1, 2: the input
+        # of the per-step product) and the acceleration a and the work row r (right-hand side, then
         # a_{n+1}) in rows 0 and 3, which swap roles every step (``_parity``).
         self._Y = np.zeros((4, n))
         self._parity = 0  # 0: a in row 0, r in row 3; 1: a in row 3, r in row 0
-        # [K | C] stacked: one sparse product per step gives K w_q + C w_v
-        self._KC = sp.hstack([self.K, self.C], format="csr")
-        self._KC.sort_indices()
+        # C = a0 M + a1 K + D (class Notes): the per-step product is [K | D/mu] (u~, s)
+        a0, a1 = (0.0, 0.0) if rayleigh is None else (float(rayleigh[0]), float(rayleigh[1]))
+        if not (math.isfinite(a0) and math.isfinite(a1)):
+            raise ValidationError([f"rayleigh: coefficients must be finite, got {rayleigh!r}"], "integrator")
+        self._rayleigh = (a0, a1)
+        D = (self.C - a0 * self.M - a1 * self.K).tocsr()
+        D.data[np.abs(D.data) <= 1e-13 * max(abs(self.C).max(), 1e-300)] = 0.0  # round-off of the split
+        D.eliminate_zeros()
+        self._D = D
         self._f_prev_idx: tuple = ()  # sparse force of the previous step (index, value) pairs
         self._f_prev_val: tuple = ()
         self._dense_f_prev = None if f0 is None else np.array(f0, dtype=float)
@@ -317,31 +343,39 @@ class Integrator:
             return
         phys = None if self.dt is None else (self._physical(0), self._physical(1), self._physical(2))
         al, be, ga = self.scheme.alpha, self.scheme.beta, self.scheme.gamma
+        p = 1.0 + al
+        a0, a1 = self._rayleigh
+        mu = 1.0 + p * ga * dt * a0
+        lam = a1 - a0 * (p * ga * dt * a1 + p * be * dt * dt) / mu  # lambda, sigma of the Notes
         if dt not in self._factor_cache:
-            S = self.M + (1.0 + al) * ga * dt * self.C + (1.0 + al) * be * dt * dt * self.K
-            self._factor_cache[dt] = BandedSPD(S, "iteration matrix S (3.60)")
-        self._S = self._factor_cache[dt]
+            S = self.M + p * ga * dt * self.C + p * be * dt * dt * self.K
+            KD = sp.hstack([self.K, self._D / mu], format="csr")
+            KD.sort_indices()
+            self._factor_cache[dt] = (BandedSPD(S, "iteration matrix S (3.60)"), KD)
+        self._S, self._KD = self._factor_cache[dt]
+        self._sigma = a0 / mu
         if self.dt is not None:
             self._t_at_dt = self.t
         self.steps_at_dt = 0
         self.dt = dt
-        p = 1.0 + al
         c1, c2 = dt * dt * (0.5 - be), dt * (1.0 - ga)
-        # stored (u, s, a) = R (q, v, a): u = -w_q = -[(1+al) q* - al q], s = -w_v = -[(1+al) v* - al v]
-        self._R = [[-1.0, -p * dt, -p * c1], [0.0, -1.0, -p * c2], [0.0, 0.0, 1.0]]
+        # stored (u~, s, a) = R (q, v, a): u = -w_q = -[(1+al) q* - al q], s = -w_v = -[(1+al) v* - al v],
+        # u~ = u + lambda s
+        self._R = [[-1.0, -p * dt - lam, -p * c1 - lam * p * c2], [0.0, -1.0, -p * c2], [0.0, 0.0, 1.0]]
         # its inverse (exact zeros where they belong): q = -u + p dt s + (p^2 dt c2 - p c1) a,
-        # v = -s - p c2 a
-        self._Rinv = [[-1.0, p * dt, p * p * dt * c2 - p * c1], [0.0, -1.0, -p * c2], [0.0, 0.0, 1.0]]
-        # In stored rows the correctors (3.53)/(3.64) read u+ = u + dt s + al c1 a - g_u a_{n+1},
+        # v = -s - p c2 a, with u = u~ - lambda s
+        self._Rinv = [[-1.0, p * dt + lam, p * p * dt * c2 - p * c1], [0.0, -1.0, -p * c2], [0.0, 0.0, 1.0]]
+        # In stored rows the correctors (3.53)/(3.64) read
+        # u~+ = u~ + dt s + al (c1 + lambda c2) a - (g_u + lambda g_s) a_{n+1},
         # s+ = s + al c2 a - g_s a_{n+1} (class Notes): an in-place update.  Tested against the
         # scheme written out in physical variables.
         g_u = (be + p * ga) * dt * dt + p * c1
         g_s = ga * dt + p * c2
-        self._g = (dt, al * c1, -g_u, al * c2, -g_s)
+        self._g = (dt, al * (c1 + lam * c2), -(g_u + lam * g_s), al * c2, -g_s)
         #: q_{n+1} = q_next . (u, s, a, a_{n+1}) (eq. 3.53 with q of (u, s, a); the slack-dropper
         #: hook's predictor weights): q + dt v + c1 a + beta dt^2 a_{n+1}
         rq, rv = self._Rinv[0], self._Rinv[1]
-        self.q_next = np.array([rq[0], rq[1] + dt * rv[1], rq[2] + dt * rv[2] + c1, be * dt * dt])
+        self.q_next = np.array([rq[0] + dt * rv[0], rq[1] + dt * rv[1], rq[2] + dt * rv[2] + c1, be * dt * dt])
         if phys is not None:
             self._store(*phys)
         if self.nonlinear is not None:
@@ -364,10 +398,10 @@ class Integrator:
         values, e.g. a point load spread by the Hermite functions of one element; repeated
         indices add up) and/or dense (``f_dense``).
 
-        This is the hot loop: one sparse product with [K | C] on the stored rows (u, s),
-        one banded solve, the slack correction, then the corrector update of (u, s) in
-        place (four or five BLAS ``daxpy``) while a_{n+1} simply becomes the acceleration
-        row (rows swap roles): the state stays in one 4-row buffer.
+        This is the hot loop: one sparse product with [K | D/mu] on the stored rows (u~, s),
+        one banded solve (plus sigma s), the slack correction, then the corrector update of
+        (u~, s) in place (four or five BLAS ``daxpy``) while a_{n+1} simply becomes the
+        acceleration row (rows swap roles): the state stays in one 4-row buffer.
         """
         al = self.scheme.alpha
         Y = self._Y
@@ -375,7 +409,7 @@ class Integrator:
         ra, rr = (Y[0], Y[3]) if par == 0 else (Y[3], Y[0])
         ru, rs = Y[1], Y[2]
         rhs = rr  # zero (cleared when it last held the acceleration, or at set-up)
-        _csr_matvec(self._KC, Y[1:3].reshape(-1), rhs)  # rhs = -(K w_q + C w_v)
+        _csr_matvec(self._KD, Y[1:3].reshape(-1), rhs)  # rhs = K u~ + D s / mu (class Notes)
         # external forces (1+al) f_{n+1} - al f_n; the sparse parts summed per DOF first (a
         # moving load usually stays in one element for several steps: 4 updates, not 8)
         if f_idx is not None or (al and self._f_prev_idx):
@@ -394,7 +428,9 @@ class Integrator:
             rhs -= al * self._dense_f_prev
         if self.nonlinear is not None:
             self.nonlinear.add_previous(rhs, al)
-        self._S.solve_inplace(rhs)  # rhs := a_{n+1} of the linear step
+        self._S.solve_inplace(rhs)
+        if self._sigma:
+            _daxpy(rs, rhs, a=self._sigma)  # rhs := a_{n+1} of the linear step (+ sigma s, Notes)
         if self.nonlinear is not None:
             self.nonlinear.correct(Y, rhs, par)  # in place: slack-dropper correction
         if not math.isfinite(_ddot(rhs, rhs)):

@@ -518,7 +518,7 @@ class CatenaryModel:
 #: (< 2.2e-308).  Without it the implicit solve's exponentially decaying tail ahead of the
 #: waves (S^-1 couples every node) crosses the subnormal range on a band of about 100 DOFs
 #: at each wave front, where x86 floating point falls to a microcode path ~100x slower: the
-#: banded solve and the [K | C] product of a 10-span run took 40 % longer in the steps with
+#: banded solve and the stiffness product of a 10-span run took 40 % longer in the steps with
 #: such fronts (benchmarks/bench_catenary.py).  The same practice as the anti-denormal
 #: offset of audio filters.  The background is a free vibration 1e-200 m in amplitude
 #: that the light Rayleigh damping keeps far above 1e-308 for any practical run length.
@@ -541,7 +541,9 @@ class CatenaryDynamics:
         self.links = model.dropper_links()
         # underflow guard: start from a uniform displacement far below round-off (see UNDERFLOW_GUARD)
         q0 = np.full(model.M.shape[0], UNDERFLOW_GUARD)
-        self.integ = Integrator(model.M, model.C, model.K, dt, self.scheme, q0=q0, nonlinear=self.links)
+        d = model.desc  # C = Rayleigh (3.41) + end dashpots: the step's product needs K only (+ dashpots)
+        self.integ = Integrator(model.M, model.C, model.K, dt, self.scheme, q0=q0, nonlinear=self.links,
+                                rayleigh=(d.rayleigh_alpha, d.rayleigh_beta))
 
     @property
     def t(self) -> float:
