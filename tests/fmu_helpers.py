@@ -125,7 +125,8 @@ def run_isolated(fmu_path, start_values=None, n_steps=3, h=1e-3, inputs=None,
     ``statuses`` maps each FMI call (``exitInitializationMode``, ``doStep[i]``,
     ``terminate``, ``freeInstance``) to its status (0 ok, 2 discard, 4 fatal) and
     ``log`` holds the lines the FMU logged (``[ERROR] ...``).  A segfault shows up
-    as a negative ``returncode``.
+    as a negative ``returncode``; after the last call the child leaves with ``os._exit(0)``
+    (the exit-time abort of pythonfmu 0.7.0, see :func:`run_libcosim`, is not a result).
     """
     args = dict(fmu=str(fmu_path), start_values=start_values or {}, n_steps=n_steps, h=h,
                 inputs=inputs or {}, stop_time=stop_time)
@@ -191,6 +192,13 @@ def _isolated_main(argjson: str) -> None:  # pragma: no cover - runs in the subp
     print(f"RESULT:{json.dumps({'outputs': outputs})}", flush=True)
     call("terminate", fmu.terminate)
     call("freeInstance", fmu.freeInstance)
+    # every FMI call has returned: leave without the exit-time destructors, where
+    # pythonfmu 0.7.0's use-after-free (docs/using_fmus.md, "Exit caveat") rarely aborts the
+    # process (seen once in a test-suite run); a crash inside a call still shows as a
+    # negative return code
+    sys.stdout.flush()
+    sys.stderr.flush()
+    os._exit(0)
 
 
 # ------------------------------------------------------------------------ libcosimpy
