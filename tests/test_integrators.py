@@ -7,7 +7,7 @@ import pytest
 import scipy.sparse as sp
 
 from pantocat.errors import ValidationError
-from pantocat.integrators import Integrator, Scheme
+from pantocat.integrators import Integrator, Readout, Scheme
 
 OMEGA = 2 * math.pi * 1.3  # rad/s
 XI = 0.05
@@ -192,7 +192,11 @@ def test_stored_rows_step_equals_the_scheme_in_physical_variables_across_a_dt_ch
     idx, w = [1, 4, 7], [0.2, -1.0, 0.5]
     assert integ.combine(0, idx, w) == pytest.approx(float(np.dot(w, integ.q[idx])), rel=1e-13)
     assert integ.combine(1, idx, w) == pytest.approx(float(np.dot(w, integ.v[idx])), rel=1e-13)
-    assert integ.max_of(0, idx) == pytest.approx(float(integ.q[idx].max()), rel=1e-13)
+    ro = Readout(integ, [(0, idx, w, 0.5), (1, idx, w, 0.0), (2, [3], [2.0], 0.0), (0, [5], [1.0], 0.0)])
+    for _ in range(2):  # both parities of the stored rows
+        expected = [0.5 + np.dot(w, integ.q[idx]), np.dot(w, integ.v[idx]), 2.0 * integ.a[3], integ.q[5]]
+        np.testing.assert_allclose(ro.values(), expected, rtol=1e-12, atol=1e-15)
+        integ.step([2], [0.3])
     # a state given by its physical rows (no stored rows) restores the same state
     st = integ.get_state()
     q1, v1, a1 = integ.q.copy(), integ.v.copy(), integ.a.copy()

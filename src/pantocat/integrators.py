@@ -50,6 +50,7 @@ from .errors import SolverError, ValidationError
 
 _ddot = blas.ddot
 _daxpy = blas.daxpy  # y += a x, in place
+_dcopy = blas.dcopy
 
 try:  # y += A x into a preallocated y (the public `A @ x` allocates; this is the hot loop)
     from scipy.sparse._sparsetools import csr_matvec as _sparsetools_csr_matvec
@@ -209,8 +210,8 @@ class Integrator:
     thus touches one 4-row buffer: the product, the banded solve and the update stay
     within the 2 MB cache of this machine with the matrices (measured faster than
     updating q, v, a and forming w separately).  ``q``, ``v``, ``a`` are computed on access
-    (read-only arrays; assign through the properties); :meth:`combine` and :meth:`max_of`
-    read a few DOFs without temporaries.  The scheme is unchanged: same equations, same
+    (read-only arrays; assign through the properties); :meth:`combine` reads a few DOFs
+    without temporaries, a :class:`Readout` a fixed set of them in one sparse product.  The scheme is unchanged: same equations, same
     results to round-off.
 
     **Rayleigh damping.**  With C = a0 M + a1 K + D, S = mu M + kappa K + g' D where
@@ -325,13 +326,6 @@ class Integrator:
         cu, cs, ca = self._Rinv[k]
         iu, is_, ia = ru.item, rs.item, ra.item
         return float(sum(w * (cu * iu(i) + cs * is_(i) + ca * ia(i)) for i, w in zip(idx, weights)))
-
-    def max_of(self, k: int, idx) -> float:
-        """max over a few DOFs of q, v or a (k = 0, 1, 2)."""
-        ra, ru, rs, _ = self._rows()
-        cu, cs, ca = self._Rinv[k]
-        return float(max(map(lambda u, s, a: cu * u + cs * s + ca * a,
-                             map(ru.item, idx), map(rs.item, idx), map(ra.item, idx))))
 
     # -- set-up -----------------------------------------------------------------------------------
     def set_dt(self, dt: float) -> None:
@@ -497,3 +491,61 @@ class Integrator:
         self._t_at_dt = float(st["t_at_dt"])
         if self.nonlinear is not None and "nonlinear" in st:
             self.nonlinear.set_state(st["nonlinear"])
+
+
+class Readout:
+    """A fixed set of linear read-outs of an :class:`Integrator`'s state, in one sparse product.
+
+    ``specs``: one ``(k, idx, weights, offset)`` per value, meaning
+    ``offset + sum_i weights_i * x[idx_i]`` with x = q, v or a for k = 0, 1, 2 (e.g. the
+    contact-wire height at a probe: the Hermite weights of its element plus the static
+    height).  :meth:`values` returns them all as Python floats from one
+    ``csr_matvec`` over the integrator's stored rows (the per-step path: probes and support
+    uplifts of the FMU), instead of one Python loop per value.  The maps are built per
+    (dt, parity) on first use: the stored rows depend on both (integrator Notes).
+    """
+
+    def __init__(self, integ: Integrator, specs):
+        self._integ = integ
+        self._specs = [(int(k), [int(i) for i in idx], [float(w) for w in weights], float(off))
+                       for k, idx, weights, off in specs]
+        if any(k not in (0, 1, 2) for k, *_ in self._specs):
+            raise ValueError("Readout: k must be 0 (q), 1 (v) or 2 (a)")
+        self._offset = np.array([off for *_, off in self._specs], dtype=float)
+        self._out = np.empty(len(self._specs))
+        self._maps: dict = {}
+
+    def __len__(self) -> int:
+        return len(self._specs)
+
+    def _build(self, key):
+        integ = self._integ
+        n = integ.n
+        row_of = (0, 1, 2) if key[1] == 0 else (3, 1, 2)  # buffer rows of (a, u~, s) by parity
+        rows, cols, vals = [], [], []
+        for r, (k, idx, weights, _) in enumerate(self._specs):
+            cu, cs, ca = integ._Rinv[k]
+            for i, w in zip(idx, weights):
+                for c, brow in ((cu, row_of[1]), (cs, row_of[2]), (ca, row_of[0])):
+                    if c:
+                        rows.append(r)
+                        cols.append(brow * n + i)
+                        vals.append(w * c)
+        A = sp.csr_matrix((vals, (rows, cols)), shape=(len(self._specs), 4 * n))
+        A.sum_duplicates()
+        if len(self._maps) > 8:  # a few step sizes at most; stay bounded
+            self._maps.clear()
+        self._maps[key] = A
+        return A
+
+    def values(self) -> list[float]:
+        """The read-outs for the current state (Python floats)."""
+        integ = self._integ
+        key = (integ.dt, integ._parity)
+        A = self._maps.get(key)
+        if A is None:
+            A = self._build(key)
+        out = self._out
+        _dcopy(self._offset, out)
+        _csr_matvec(A, integ._Y.reshape(-1), out)
+        return out.tolist()

@@ -23,7 +23,7 @@ from scipy.sparse.linalg import splu
 
 from ..errors import Problems, ValidationError
 from ..fem import beam
-from ..integrators import Integrator, Scheme
+from ..integrators import Integrator, Readout, Scheme
 from . import support
 from .description import CatenaryDescription
 from .dropper import TensionOnlyLinks
@@ -593,9 +593,14 @@ class CatenaryDynamics:
     def wire_acceleration(self, x):
         return self.model.interpolate(self.integ.a, x)
 
-    def max_displacement(self, dofs: list[int]) -> float:
-        """Largest dynamic displacement over a few reduced DOFs (a list of ints; per-step path)."""
-        return self.integ.max_of(0, dofs)
+    def readout(self, points=(), dofs=()) -> Readout:
+        """Prepared per-step read-out (:class:`pantocat.integrators.Readout`): its ``values()`` are
+        the dynamic displacements at the reduced DOFs ``dofs``, then the contact-wire heights
+        (static + dynamic) and then the velocities at the prepared :class:`Point` s ``points``."""
+        specs = [(0, [d], [1.0], 0.0) for d in dofs]
+        specs += [(0, p.idx, p.N, p.z_static) for p in points]
+        specs += [(1, p.idx, p.N, 0.0) for p in points]
+        return Readout(self.integ, specs)
 
     def support_uplift(self) -> np.ndarray:
         """Dynamic contact-wire uplift at every support [m] (0 at fixed ends)."""

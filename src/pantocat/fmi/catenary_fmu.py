@@ -167,12 +167,10 @@ class Catenary(PantocatSlave):
         red = self.model.support_cw_red[sel]
         self._uplift_idx = red[red >= 0].tolist()  # reduced z DOFs of the analysed supports
         self._probes = [self.model.point(self.v[n]) for n in self.names("probe_x")]
-        # probe outputs are evaluated when a master first reads one of them after a step,
-        # all together, and cached until the next step
-        self._probe_cache = None
-        for i in range(len(self._probes)):
-            self.vars[self._meta[f"probe_z[{i + 1}]"]["vr"]].getter = lambda i=i: self._probe_values()[0][i]
-            self.vars[self._meta[f"probe_v[{i + 1}]"]["vr"]].getter = lambda i=i: self._probe_values()[1][i]
+        # support uplifts and probe heights/velocities: one prepared sparse read-out per step
+        self._readout = self.sim.readout(self._probes, self._uplift_idx)
+        self._nu = len(self._uplift_idx)
+        self._probe_names = self.names("probe_z") + self.names("probe_v")
         self.v["uplift_max"] = 0.0
         self._lo, self._hi = lo, hi
         self._publish([self.v[name] for name in self._x0n])
@@ -199,11 +197,7 @@ class Catenary(PantocatSlave):
                 idx += pt.idx
                 val += [Nk * v[F] for Nk in pt.N]
             sim.integ.step(idx, val)
-        if self._uplift_idx:
-            u = sim.max_displacement(self._uplift_idx)
-            if u > v["uplift_max"]:
-                v["uplift_max"] = u
-        self._publish(xs, points)
+        self._publish(xs, points, uplift=True)
 
     def _check_on_line(self, i, x, t):
         if not self._lo <= x <= self._hi:
@@ -213,24 +207,24 @@ class Catenary(PantocatSlave):
                                    f"[{self._lo:g}, {self._hi:g}] m at t = {t:g} s (x = {x:g} m)"],
                                   "Catenary")
 
-    def _probe_values(self):
-        """Heights and velocities at the probes for the current state (cached per step)."""
-        if self._probe_cache is None:
-            sim = self.sim
-            self._probe_cache = ([sim.height_at(p) for p in self._probes],
-                                 [sim.velocity_at(p) for p in self._probes])
-        return self._probe_cache
-
-    def _publish(self, xs, points=None):
+    def _publish(self, xs, points=None, uplift=False):
+        """Set every output for the current state (``uplift``: also update uplift_max)."""
         sim = self.sim
         if points is None:
             points = [self.model.point(x) for x in xs]
         v = self.v
-        self._probe_cache = None
         for i, (x, pt) in enumerate(zip(xs, points)):
             v[self._xn[i]] = float(x)
             v[self._zn[i]] = sim.height_at(pt)
             v[self._vn[i]] = sim.velocity_at(pt)
+        vals = self._readout.values()  # [support uplifts..., probe z..., probe v...]
+        nu = self._nu
+        if uplift and nu:
+            u = max(vals[:nu])
+            if u > v["uplift_max"]:
+                v["uplift_max"] = u
+        for name, val in zip(self._probe_names, vals[nu:]):
+            v[name] = val
 
     # ------------------------------------------------------------------ state
     def _state_extra(self):
@@ -238,4 +232,3 @@ class Catenary(PantocatSlave):
 
     def _restore_extra(self, d):
         self.sim.set_state(d["sim"])
-        self._probe_cache = None
