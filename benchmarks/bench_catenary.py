@@ -134,8 +134,7 @@ class CoreRun:
         for n in range(n0, n0 + steps):
             p = model.point(x0 + speed * (n + 1) * dt)
             sim.step_point(p, force)
-            z = sim.height_at(p)
-            sim.velocity_at(p)
+            z, _ = sim.state_at(p)
         wall = time.perf_counter() - t0
         self.n, self.z = n0 + steps, z
         return wall

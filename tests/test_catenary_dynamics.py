@@ -53,6 +53,42 @@ def test_no_dropper_force_is_ever_negative_and_slack_is_exact(short_reference_mo
     assert {1, 2} <= set_sizes and max(set_sizes) >= 3
 
 
+@pytest.mark.parametrize("near_rtol", [0.0, math.inf])
+def test_single_slack_test_near_and_far_paths_agree(short_reference_model, near_rtol):
+    """The single-slack acceptance test checks the links near j one by one and the others
+    through the bound max|H_ij|; with every link "near" (near_rtol = 0) or none (inf: the
+    bound fails whenever H couples links, and the full BLAS check runs) the run is the same."""
+    from pantocat.catenary.dropper import TensionOnlyLinks
+
+    m = short_reference_model
+
+    def run(rtol):
+        old = TensionOnlyLinks.near_rtol
+        TensionOnlyLinks.near_rtol = rtol
+        try:
+            sim = m.dynamics(0.02)  # a long step: S^-1 couples neighbouring droppers (H_ij != 0)
+        finally:
+            TensionOnlyLinks.near_rtol = old
+        z, singles = [], 0
+        for i in range(1, 125):
+            sim.step([55.0 + 40.0 * i * 0.02], [200.0])
+            z.append(sim.links.z.copy())
+            singles += len(sim.links._active) == 1
+        assert singles > 50  # mostly the single-slack path
+        return sim.links, np.array(z)
+
+    links, z = run(near_rtol)
+    ref_links, z_ref = run(TensionOnlyLinks.near_rtol)
+    H = np.array(links._Hl)
+    assert np.abs(H - np.diag(np.diag(H))).max() > 1e-4 * np.abs(np.diag(H)).max()  # coupled links
+    if near_rtol == 0.0:
+        assert all(len(nr) == links.nd - 1 for nr in links._near)
+    else:
+        assert all(not nr for nr in links._near) and max(links._hfar) > 0.0
+    assert links.total_iterations == ref_links.total_iterations
+    np.testing.assert_allclose(z, z_ref, rtol=1e-12, atol=1e-9)
+
+
 def test_underflow_guard_keeps_the_state_normal_and_changes_no_result(short_reference_model):
     """The 1e-200 m start (UNDERFLOW_GUARD) keeps subnormal numbers out of the state and
     changes no output: a run from an exact zero start has subnormals at its wave fronts."""
@@ -108,6 +144,9 @@ def test_uplift_and_outputs_include_static_geometry(short_reference_model):
         sim.step_point(p, 150.0)
     assert sim.height_at(p) == pytest.approx(float(sim.wire_height(x)), abs=1e-12)
     assert sim.velocity_at(p) == pytest.approx(float(sim.wire_velocity(x)), abs=1e-12)
+    z, vz = sim.state_at(p)  # the one-pass read-out of the FMU's per-step path
+    assert z == pytest.approx(float(sim.wire_height(x)), abs=1e-12)
+    assert vz == pytest.approx(float(sim.wire_velocity(x)), abs=1e-12) and vz != 0.0
     assert sim.support_uplift().shape == (5,)
 
 

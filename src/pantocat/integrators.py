@@ -247,6 +247,8 @@ class Integrator:
         # of the per-step product) and the acceleration a and the work row r (right-hand side, then
         # a_{n+1}) in rows 0 and 3, which swap roles every step (``_parity``).
         self._Y = np.zeros((4, n))
+        self._Yflat = self._Y.reshape(-1)  # views made once: the per-step products read these
+        self._us = self._Y[1:3].reshape(-1)
         self._parity = 0  # 0: a in row 0, r in row 3; 1: a in row 3, r in row 0
         # C = a0 M + a1 K + D (class Notes): the per-step product is [K | D/mu] (u~, s)
         a0, a1 = (0.0, 0.0) if rayleigh is None else (float(rayleigh[0]), float(rayleigh[1]))
@@ -327,6 +329,19 @@ class Integrator:
         iu, is_, ia = ru.item, rs.item, ra.item
         return float(sum(w * (cu * iu(i) + cs * is_(i) + ca * ia(i)) for i, w in zip(idx, weights)))
 
+    def combine_qv(self, idx, weights) -> tuple[float, float]:
+        """(sum_i w_i q[idx_i], sum_i w_i v[idx_i]) in one pass over a few DOFs (the per-step
+        read-out at the moving contact point: 3 stored values per DOF instead of 6)."""
+        ra, ru, rs, _ = self._rows()
+        (qu, qs, qa), (_, vs, va) = self._Rinv[0], self._Rinv[1]  # v has no u~ term (R triangular)
+        iu, is_, ia = ru.item, rs.item, ra.item
+        zq = zv = 0.0
+        for i, w in zip(idx, weights):
+            u, s_, a = iu(i), is_(i), ia(i)
+            zq += w * (qu * u + qs * s_ + qa * a)
+            zv += w * (vs * s_ + va * a)
+        return zq, zv
+
     # -- set-up -----------------------------------------------------------------------------------
     def set_dt(self, dt: float) -> None:
         """Set the step size; the iteration matrix (3.60) is factorized once per distinct dt."""
@@ -403,7 +418,7 @@ class Integrator:
         ra, rr = (Y[0], Y[3]) if par == 0 else (Y[3], Y[0])
         ru, rs = Y[1], Y[2]
         rhs = rr  # zero (cleared when it last held the acceleration, or at set-up)
-        _csr_matvec(self._KD, Y[1:3].reshape(-1), rhs)  # rhs = K u~ + D s / mu (class Notes)
+        _csr_matvec(self._KD, self._us, rhs)  # rhs = K u~ + D s / mu (class Notes)
         # external forces (1+al) f_{n+1} - al f_n; the sparse parts summed per DOF first (a
         # moving load usually stays in one element for several steps: 4 updates, not 8)
         if f_idx is not None or (al and self._f_prev_idx):
@@ -547,5 +562,5 @@ class Readout:
             A = self._build(key)
         out = self._out
         _dcopy(self._offset, out)
-        _csr_matvec(A, integ._Y.reshape(-1), out)
+        _csr_matvec(A, integ._Yflat, out)
         return out.tolist()

@@ -31,6 +31,8 @@ factorization or solve is needed.
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 import scipy.sparse as sp
 from scipy.linalg import blas, lapack
@@ -55,6 +57,9 @@ class TensionOnlyLinks:
     """
 
     max_iterations = 100
+    #: links i with |H_ij| >= near_rtol |H_jj| are checked one by one in the single-slack test
+    #: of link j, the others through the bound max|H_ij| (any value is exact; only speed differs)
+    near_rtol = 1e-8
 
     def __init__(self, i_top, i_bottom, k, T0):
         self.i_top = np.asarray(i_top, dtype=np.intp)
@@ -119,6 +124,18 @@ class TensionOnlyLinks:
         H = c * self.k[:, None] * G
         self._Hcols = [np.ascontiguousarray(H[:, j]) for j in range(nd)]  # for BLAS updates
         self._Hl = H.tolist()  # for scalar access (Python floats)
+        # H[:, j] decays away from link j: its "near" links (|H_ij| >= near_rtol |H_jj|) and the
+        # largest |H_ij| over all the others, a rigorous bound for the single-slack test
+        self._near, self._hfar = [], []
+        for j in range(nd):
+            col = np.abs(H[:, j])
+            col[j] = 0.0
+            near = np.flatnonzero(col >= self.near_rtol * abs(H[j, j]))
+            near = near[near != j]
+            rest = np.delete(col, np.append(near, j))
+            self._near.append(near.tolist())
+            self._hfar.append(float(rest.max()) if rest.size else 0.0)
+        self._X, self._Xflat = integ._Y, integ._Yflat  # the integrator's 4-row state buffer (+ flat view)
         self._wbuf = np.empty(nd)
         self._alpha = integ.scheme.alpha
         # q_{n+1} = q_next . (u, s, a, a_lin) (eqs. 3.51/3.53 in the integrator's stored rows);
@@ -159,7 +176,8 @@ class TensionOnlyLinks:
         # calls and Python list operations stay fast; the decisions below use the latter.
         w_lin = self._w
         _dcopy(self.T0, w_lin)
-        _csr_matvec(self._W[parity], X.reshape(-1), w_lin)  # would-be tensions of the linear step
+        Xf = self._Xflat if X is self._X else X.reshape(-1)
+        _csr_matvec(self._W[parity], Xf, w_lin)  # would-be tensions of the linear step
         wl = w_lin.tolist()
         w_min = min(wl)
         if w_min >= 0.0:  # all taut (the usual step away from the pantograph)
@@ -168,18 +186,25 @@ class TensionOnlyLinks:
             self.iterations = 0
             return
         j = wl.index(w_min)
-        wl[j] = 0.0
-        single = min(wl) >= 0.0  # exactly one would-be slack link (list scans run in C)
+        wl[j] = math.inf
+        m2 = min(wl)  # the least would-be tension of the other links (list scans run in C)
         wl[j] = w_min
-        if single:
+        if m2 >= 0.0:
             # the common slack step: one dropper.  z_j = -w_j / (1 - H_jj); accepted when no
-            # other link then turns slack (w_j = -z_j < 0 by construction)
+            # other link then turns slack, w_i = w_lin,i - z_j H_ij >= 0 (w_j = -z_j < 0 by
+            # construction).  Links far from j: w_i >= m2 - z_j max|H_ij| (rigorous bound);
+            # the few near ones are checked one by one.
             zj = -w_min / (1.0 - self._Hl[j][j])
-            w = self._wbuf
-            _dcopy(w_lin, w)
-            _daxpy(self._Hcols[j], w, a=-zj)  # w = w_lin - z_j H[:, j]
-            w[j] = 0.0
-            if min(w.tolist()) >= 0.0:
+            if m2 - zj * self._hfar[j] >= 0.0:
+                Hl = self._Hl
+                taut = all(wl[i] - zj * Hl[i][j] >= 0.0 for i in self._near[j])
+            else:
+                w = self._wbuf
+                _dcopy(w_lin, w)
+                _daxpy(self._Hcols[j], w, a=-zj)  # w = w_lin - z_j H[:, j]
+                w[j] = 0.0
+                taut = min(w.tolist()) >= 0.0
+            if taut:
                 self.iterations = 1
                 self.total_iterations += 1
                 self._apply((j,), (zj,), a_lin)

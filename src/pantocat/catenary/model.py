@@ -580,6 +580,11 @@ class CatenaryDynamics:
     def velocity_at(self, p: Point) -> float:
         return self.integ.combine(1, p.idx, p.N)
 
+    def state_at(self, p: Point) -> tuple[float, float]:
+        """(height, velocity) of the contact wire at a prepared point, in one pass."""
+        z, v = self.integ.combine_qv(p.idx, p.N)
+        return p.z_static + z, v
+
     def wire_height(self, x):
         """Contact-wire height at x: static geometry + dynamic displacement [m]."""
         return self.model.static_height(x) + self.model.interpolate(self.integ.q, x)

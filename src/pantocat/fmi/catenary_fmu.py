@@ -215,8 +215,7 @@ class Catenary(PantocatSlave):
         v = self.v
         for i, (x, pt) in enumerate(zip(xs, points)):
             v[self._xn[i]] = float(x)
-            v[self._zn[i]] = sim.height_at(pt)
-            v[self._vn[i]] = sim.velocity_at(pt)
+            v[self._zn[i]], v[self._vn[i]] = sim.state_at(pt)
         vals = self._readout.values()  # [support uplifts..., probe z..., probe v...]
         nu = self._nu
         if uplift and nu:
