@@ -86,3 +86,18 @@ def test_large_force_slackens_droppers_statically():
 def test_banded_numbering_independent_of_length():
     bw = [CatenaryModel(reference_description(n_spans=n), element_length=0.5).half_bandwidth for n in (2, 6)]
     assert bw == [5, 5]
+
+
+def test_point_matches_the_array_interpolation_in_any_order(short_reference_model):
+    """``point(x)`` (the per-step scalar path) gives the Hermite interpolation of the array
+    path for moving, random and node positions alike."""
+    m = short_reference_model
+    rng = np.random.default_rng(3)
+    q = rng.standard_normal(m.n_free)
+    nodes = m.mesh.x
+    xs = np.concatenate([np.arange(0.0, m.x_max, 0.089), rng.uniform(m.x_min, m.x_max, 200),
+                         nodes[::7], [m.x_min, m.x_max], nodes[::-11]])
+    for x in xs:
+        p = m.point(float(x))
+        assert sum(N * q[i] for i, N in zip(p.idx, p.N)) == pytest.approx(float(m.interpolate(q, x)), abs=1e-12)
+        assert p.z_static == pytest.approx(float(m.static_height(x)), abs=1e-13)
