@@ -249,6 +249,7 @@ class Integrator:
         self._Y = np.zeros((4, n))
         self._Yflat = self._Y.reshape(-1)  # views made once: the per-step products read these
         self._us = self._Y[1:3].reshape(-1)
+        self._mv = [memoryview(row) for row in self._Y]  # scalar access without NumPy scalars
         self._parity = 0  # 0: a in row 0, r in row 3; 1: a in row 3, r in row 0
         # C = a0 M + a1 K + D (class Notes): the per-step product is [K | D/mu] (u~, s)
         a0, a1 = (0.0, 0.0) if rayleigh is None else (float(rayleigh[0]), float(rayleigh[1]))
@@ -323,21 +324,21 @@ class Integrator:
 
         The per-step read-out path (contact point, supports, probes).
         """
-        ra, ru, rs, _ = self._rows()
+        mv = self._mv
+        mu, ms, ma = mv[1], mv[2], mv[0 if self._parity == 0 else 3]
         # per DOF, as the rows were formed from (q, v, a): a state at rest reads exactly 0
         cu, cs, ca = self._Rinv[k]
-        iu, is_, ia = ru.item, rs.item, ra.item
-        return float(sum(w * (cu * iu(i) + cs * is_(i) + ca * ia(i)) for i, w in zip(idx, weights)))
+        return float(sum(w * (cu * mu[i] + cs * ms[i] + ca * ma[i]) for i, w in zip(idx, weights)))
 
     def combine_qv(self, idx, weights) -> tuple[float, float]:
         """(sum_i w_i q[idx_i], sum_i w_i v[idx_i]) in one pass over a few DOFs (the per-step
         read-out at the moving contact point: 3 stored values per DOF instead of 6)."""
-        ra, ru, rs, _ = self._rows()
+        mv = self._mv
+        mu, ms, ma = mv[1], mv[2], mv[0 if self._parity == 0 else 3]
         (qu, qs, qa), (_, vs, va) = self._Rinv[0], self._Rinv[1]  # v has no u~ term (R triangular)
-        iu, is_, ia = ru.item, rs.item, ra.item
         zq = zv = 0.0
         for i, w in zip(idx, weights):
-            u, s_, a = iu(i), is_(i), ia(i)
+            u, s_, a = mu[i], ms[i], ma[i]
             zq += w * (qu * u + qs * s_ + qa * a)
             zv += w * (vs * s_ + va * a)
         return zq, zv
@@ -419,18 +420,17 @@ class Integrator:
         ru, rs = Y[1], Y[2]
         rhs = rr  # zero (cleared when it last held the acceleration, or at set-up)
         _csr_matvec(self._KD, self._us, rhs)  # rhs = K u~ + D s / mu (class Notes)
-        # external forces (1+al) f_{n+1} - al f_n; the sparse parts summed per DOF first (a
-        # moving load usually stays in one element for several steps: 4 updates, not 8)
+        # external forces (1+al) f_{n+1} - al f_n, the sparse parts through a memoryview of the
+        # work row (Python floats, no NumPy scalars)
         if f_idx is not None or (al and self._f_prev_idx):
-            f = {}
+            m = self._mv[3 if par == 0 else 0]
             if f_idx is not None:
+                c = 1.0 + al
                 for i, fv in zip(f_idx, f_val):
-                    f[i] = f.get(i, 0.0) + (1.0 + al) * fv
+                    m[i] += c * fv
             if al:
                 for i, fv in zip(self._f_prev_idx, self._f_prev_val):
-                    f[i] = f.get(i, 0.0) - al * fv
-            for i, fv in f.items():
-                rhs[i] += fv
+                    m[i] -= al * fv
         if f_dense is not None:
             rhs += (1.0 + al) * f_dense
         if al and self._dense_f_prev is not None:
@@ -438,21 +438,22 @@ class Integrator:
         if self.nonlinear is not None:
             self.nonlinear.add_previous(rhs, al)
         self._S.solve_inplace(rhs)
+        n = self.n  # BLAS arguments positional below: measurably cheaper than keywords
         if self._sigma:
-            _daxpy(rs, rhs, a=self._sigma)  # rhs := a_{n+1} of the linear step (+ sigma s, Notes)
+            _daxpy(rs, rhs, n, self._sigma)  # rhs := a_{n+1} of the linear step (+ sigma s, Notes)
         if self.nonlinear is not None:
             self.nonlinear.correct(Y, rhs, par)  # in place: slack-dropper correction
         if not math.isfinite(_ddot(rhs, rhs)):
             raise SolverError(f"non-finite state at t = {self.t + self.dt:.6g} s")
         # correctors (3.53)/(3.64) on the stored rows, in place (u first: it uses the old s)
         gus, gua, gub, gsa, gsb = self._g
-        _daxpy(rs, ru, a=gus)
+        _daxpy(rs, ru, n, gus)
         if gua:
-            _daxpy(ra, ru, a=gua)
-        _daxpy(rhs, ru, a=gub)
+            _daxpy(ra, ru, n, gua)
+        _daxpy(rhs, ru, n, gub)
         if gsa:
-            _daxpy(ra, rs, a=gsa)
-        _daxpy(rhs, rs, a=gsb)
+            _daxpy(ra, rs, n, gsa)
+        _daxpy(rhs, rs, n, gsb)
         ra.fill(0.0)  # the old acceleration row is the next work row
         self._parity = 1 - par
         if f_idx is None:

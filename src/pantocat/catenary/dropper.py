@@ -70,6 +70,8 @@ class TensionOnlyLinks:
         if np.any(self.i_top < 0) or np.any(self.i_bot < 0):
             raise ValueError("dropper ends must be free DOFs (droppers lie strictly inside spans)")
         self._active: tuple[int, ...] = ()  # indices of slack links (z > 0)
+        self._z_active: tuple[float, ...] = ()  # their z (Python floats)
+        self._itl, self._ibl = self.i_top.tolist(), self.i_bot.tolist()
         self.z = np.zeros(self.nd)  # slack correction at the current time
         self.iterations = 0  # active-set iterations of the last step
         self.total_iterations = 0
@@ -155,11 +157,11 @@ class TensionOnlyLinks:
 
     def add_previous(self, rhs: np.ndarray, alpha: float) -> None:
         """rhs += alpha g_n (the HHT weight of the previous internal force)."""
-        if alpha:
-            z, it, ib = self.z, self.i_top, self.i_bot
-            for j in self._active:
-                rhs[it[j]] += alpha * z[j]
-                rhs[ib[j]] -= alpha * z[j]
+        if alpha and self._active:
+            m, it, ib = memoryview(rhs), self._itl, self._ibl
+            for j, zj in zip(self._active, self._z_active):
+                m[it[j]] += alpha * zj
+                m[ib[j]] -= alpha * zj
 
     def correct(self, X: np.ndarray, a_lin: np.ndarray, parity: int = 0) -> None:
         """Converge the slack correction g(q_{n+1}) and apply it to ``a_lin`` in place.
@@ -271,8 +273,9 @@ class TensionOnlyLinks:
         for j, zj in zip(active, z_active):
             z[j] = zj
             lo, hi, col = self._P[j]
-            _daxpy(col, a_lin[lo:hi], a=f * zj)  # a -= (1+alpha) P_j z_j (in place on the view)
+            _daxpy(col, a_lin[lo:hi], hi - lo, f * zj)  # a -= (1+alpha) P_j z_j (in place on the view)
         self._active = active
+        self._z_active = tuple(z_active)
 
     def get_state(self) -> dict:
         return {"z": self.z.copy()}
@@ -280,3 +283,4 @@ class TensionOnlyLinks:
     def set_state(self, st: dict) -> None:
         self.z[:] = np.asarray(st["z"], dtype=float)
         self._active = tuple(np.flatnonzero(self.z > 0.0).tolist())
+        self._z_active = tuple(self.z[list(self._active)].tolist())
