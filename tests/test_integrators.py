@@ -196,6 +196,9 @@ def test_stored_rows_step_equals_the_scheme_in_physical_variables_across_a_dt_ch
     for _ in range(2):  # both parities of the stored rows
         expected = [0.5 + np.dot(w, integ.q[idx]), np.dot(w, integ.v[idx]), 2.0 * integ.a[3], integ.q[5]]
         np.testing.assert_allclose(ro.values(), expected, rtol=1e-12, atol=1e-15)
+        np.testing.assert_allclose(integ.combine_qv(idx, w), (expected[0] - 0.5, expected[1]),
+                                   rtol=1e-12, atol=1e-15)
+        assert integ.combine(2, [3], [2.0]) == pytest.approx(expected[2], rel=1e-13)
         integ.step([2], [0.3])
     # a state given by its physical rows (no stored rows) restores the same state
     st = integ.get_state()
