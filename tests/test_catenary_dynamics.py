@@ -5,7 +5,7 @@ import math
 import numpy as np
 import pytest
 
-from pantocat.catenary import CatenaryModel, reference_description
+from pantocat.catenary import CatenaryModel
 
 
 def test_slow_moving_constant_force_reproduces_static_deflection_line(short_reference_model):

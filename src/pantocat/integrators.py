@@ -211,8 +211,8 @@ class Integrator:
     within the 2 MB cache of this machine with the matrices (measured faster than
     updating q, v, a and forming w separately).  ``q``, ``v``, ``a`` are computed on access
     (read-only arrays; assign through the properties); :meth:`combine` reads a few DOFs
-    without temporaries, a :class:`Readout` a fixed set of them in one sparse product.  The scheme is unchanged: same equations, same
-    results to round-off.
+    without temporaries, a :class:`Readout` a fixed set of them in one sparse product.
+    The scheme is unchanged: same equations, same results to round-off.
 
     **Rayleigh damping.**  With C = a0 M + a1 K + D, S = mu M + kappa K + g' D where
     ``g' = (1+alpha) gamma dt``, ``mu = 1 + g' a0``, ``kappa = g' a1 + (1+alpha) beta dt^2``.
@@ -263,7 +263,7 @@ class Integrator:
         self._f_prev_idx: tuple = ()  # sparse force of the previous step (index, value) pairs
         self._f_prev_val: tuple = ()
         self._dense_f_prev = None if f0 is None else np.array(f0, dtype=float)
-        self._factor_cache: dict[float, BandedSPD] = {}
+        self._factor_cache: dict[float, tuple] = {}  # dt -> (factorized S, [K | D/mu])
         self._t_at_dt = self.t0
         self.steps_at_dt = 0
         self.dt = None
@@ -385,7 +385,8 @@ class Integrator:
         #: q_{n+1} = q_next . (u, s, a, a_{n+1}) (eq. 3.53 with q of (u, s, a); the slack-dropper
         #: hook's predictor weights): q + dt v + c1 a + beta dt^2 a_{n+1}
         rq, rv = self._Rinv[0], self._Rinv[1]
-        self.q_next = np.array([rq[0] + dt * rv[0], rq[1] + dt * rv[1], rq[2] + dt * rv[2] + c1, be * dt * dt])
+        self.q_next = np.array([rq[0] + dt * rv[0], rq[1] + dt * rv[1], rq[2] + dt * rv[2] + c1,
+                                be * dt * dt])
         if phys is not None:
             self._store(*phys)
         if self.nonlinear is not None:
