@@ -209,3 +209,25 @@ def test_stored_rows_step_equals_the_scheme_in_physical_variables_across_a_dt_ch
     np.testing.assert_allclose(integ.q, q1, rtol=1e-13, atol=1e-16)
     np.testing.assert_allclose(integ.v, v1, rtol=1e-13, atol=1e-15)
     np.testing.assert_array_equal(integ.a, a1)
+
+
+@pytest.mark.parametrize("bad", [math.nan, math.inf, -math.inf])
+def test_a_non_finite_value_anywhere_is_caught_in_its_step(bad):
+    """The per-step finiteness check reads one DOF per connected component of S: a NaN or
+    Inf entering anywhere (here a load on any DOF of a two-component system) reaches it
+    through the banded solve, in the same step."""
+    from pantocat.errors import SolverError
+
+    M1, C1, K1 = _string_system(30)
+    M = sp.block_diag([M1, M1 * 2.0], format="csr")  # two decoupled strings: two components
+    K = sp.block_diag([K1, K1 * 3.0], format="csr")
+    C = sp.csr_matrix(M.shape)
+    integ = Integrator(M, C, K, 1e-3, Scheme.hht(-0.1))
+    assert integ._finite_probe == [0, 30]
+    rng = np.random.default_rng(5)
+    for dof in rng.choice(60, 12, replace=False).tolist() + [0, 29, 30, 59]:
+        integ = Integrator(M, C, K, 1e-3, Scheme.hht(-0.1))
+        for _ in range(3):
+            integ.step([int(dof)], [1.0])
+        with pytest.raises(SolverError, match="non-finite state"):
+            integ.step([int(dof)], [bad])

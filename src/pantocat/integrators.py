@@ -45,10 +45,10 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.sparse as sp
 from scipy.linalg import blas, lapack
+from scipy.sparse.csgraph import connected_components
 
 from .errors import SolverError, ValidationError
 
-_ddot = blas.ddot
 _daxpy = blas.daxpy  # y += a x, in place
 _dcopy = blas.dcopy
 
@@ -264,6 +264,15 @@ class Integrator:
         self._f_prev_val: tuple = ()
         self._dense_f_prev = None if f0 is None else np.array(f0, dtype=float)
         self._factor_cache: dict[float, tuple] = {}  # dt -> (factorized S, [K | D/mu])
+        # Finiteness check of each step (see step): one DOF per connected component of the
+        # pattern of S = M + c C + c' K.  A NaN or Inf anywhere in the right-hand side of a
+        # banded Cholesky solve reaches every unknown of its component (the forward
+        # substitution carries it to the root of the elimination tree, the backward one from
+        # there to every unknown; IEEE 0 * NaN = NaN, and LAPACK multiplies every band entry):
+        # reading one entry per component replaces a pass over the whole vector (tested).
+        pattern = (abs(self.M) + abs(self.C) + abs(self.K)).tocsr()
+        n_comp, labels = connected_components(pattern, directed=False)
+        self._finite_probe = np.unique(labels, return_index=True)[1].tolist()  # first DOF of each
         self._t_at_dt = self.t0
         self.steps_at_dt = 0
         self.dt = None
@@ -444,7 +453,8 @@ class Integrator:
             _daxpy(rs, rhs, n, self._sigma)  # rhs := a_{n+1} of the linear step (+ sigma s, Notes)
         if self.nonlinear is not None:
             self.nonlinear.correct(Y, rhs, par)  # in place: slack-dropper correction
-        if not math.isfinite(_ddot(rhs, rhs)):
+        m = self._mv[3 if par == 0 else 0]  # the work row: a_{n+1}
+        if not all(math.isfinite(m[i]) for i in self._finite_probe):  # NaN/Inf reach these (init)
             raise SolverError(f"non-finite state at t = {self.t + self.dt:.6g} s")
         # correctors (3.53)/(3.64) on the stored rows, in place (u first: it uses the old s)
         gus, gua, gub, gsa, gsb = self._g
