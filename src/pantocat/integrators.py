@@ -263,16 +263,7 @@ class Integrator:
         self._f_prev_idx: tuple = ()  # sparse force of the previous step (index, value) pairs
         self._f_prev_val: tuple = ()
         self._dense_f_prev = None if f0 is None else np.array(f0, dtype=float)
-        self._factor_cache: dict[float, tuple] = {}  # dt -> (factorized S, [K | D/mu])
-        # Finiteness check of each step (see step): one DOF per connected component of the
-        # pattern of S = M + c C + c' K.  A NaN or Inf anywhere in the right-hand side of a
-        # banded Cholesky solve reaches every unknown of its component (the forward
-        # substitution carries it to the root of the elimination tree, the backward one from
-        # there to every unknown; IEEE 0 * NaN = NaN, and LAPACK multiplies every band entry):
-        # reading one entry per component replaces a pass over the whole vector (tested).
-        pattern = (abs(self.M) + abs(self.C) + abs(self.K)).tocsr()
-        n_comp, labels = connected_components(pattern, directed=False)
-        self._finite_probe = np.unique(labels, return_index=True)[1].tolist()  # first DOF of each
+        self._factor_cache: dict[float, tuple] = {}  # dt -> (factorized S, [K | D/mu], probes)
         self._t_at_dt = self.t0
         self.steps_at_dt = 0
         self.dt = None
@@ -367,11 +358,20 @@ class Integrator:
         mu = 1.0 + p * ga * dt * a0
         lam = a1 - a0 * (p * ga * dt * a1 + p * be * dt * dt) / mu  # lambda, sigma of the Notes
         if dt not in self._factor_cache:
-            S = self.M + p * ga * dt * self.C + p * be * dt * dt * self.K
+            S = (self.M + p * ga * dt * self.C + p * be * dt * dt * self.K).tocsr()
             KD = sp.hstack([self.K, self._D / mu], format="csr")
             KD.sort_indices()
-            self._factor_cache[dt] = (BandedSPD(S, "iteration matrix S (3.60)"), KD)
-        self._S, self._KD = self._factor_cache[dt]
+            # Finiteness check of each step (see step): one DOF per connected component of S's
+            # nonzeros.  A NaN or Inf anywhere in the right-hand side of the banded Cholesky
+            # solve reaches every unknown of its component (the forward substitution carries it
+            # to the root of the elimination tree, the backward one from there to every unknown;
+            # IEEE 0 * NaN = NaN and LAPACK multiplies every band entry): reading one entry per
+            # component replaces a pass over the whole vector (tested).
+            S.eliminate_zeros()
+            _, labels = connected_components(S, directed=False)
+            probes = np.unique(labels, return_index=True)[1].tolist()  # first DOF of each
+            self._factor_cache[dt] = (BandedSPD(S, "iteration matrix S (3.60)"), KD, probes)
+        self._S, self._KD, self._finite_probe = self._factor_cache[dt]
         self._sigma = a0 / mu
         if self.dt is not None:
             self._t_at_dt = self.t
