@@ -128,6 +128,7 @@ class Catenary(PantocatSlave):
                     description="largest contact-wire uplift so far at the analysed supports")
         self.model = None
         self.sim = None
+        self._step1 = None  # the single-pantograph step (built at initialization)
         self._stop_time = None
 
     def setup_experiment(self, start_time, stop_time=None, tolerance=None):
@@ -174,29 +175,54 @@ class Catenary(PantocatSlave):
         self.v["uplift_max"] = 0.0
         self._lo, self._hi = lo, hi
         self._publish([self.v[name] for name in self._x0n])
+        self._step1 = self._single_step() if self.n_pantographs == 1 else None
+
+    def _single_step(self):
+        """The per-step path of the usual single-pantograph FMU as one closure: the objects it
+        needs bound once (after the step's large BLAS calls every attribute and dict lookup
+        runs cold; measured).  Same operations as the general path of :meth:`on_step`."""
+        v, sim = self.v, self.sim
+        point, step_point, state_at = self.model.point, sim.step_point, sim.state_at
+        readout = self._readout.values
+        x0n, Fn, xn, zn, vn = self._x0n[0], self._Fn[0], self._xn[0], self._zn[0], self._vn[0]
+        lo, hi, nu, probes, start, check = (self._lo, self._hi, self._nu, self._probe_names,
+                                            self._start_time, self._check_on_line)
+
+        def step(t, h):
+            x = v[x0n] + v["speed"] * (t + h - start)
+            if not lo <= x <= hi:
+                check(0, x, t + h)
+            p = point(x)
+            step_point(p, v[Fn])
+            v[xn] = x
+            v[zn], v[vn] = state_at(p)
+            vals = readout()  # [support uplifts..., probe z..., probe v...]
+            if nu:
+                u = max(vals[:nu])
+                if u > v["uplift_max"]:
+                    v["uplift_max"] = u
+            for name, val in zip(probes, vals[nu:]):
+                v[name] = val
+
+        return step
 
     def on_step(self, t, h):
         v = self.v
-        dx = v["speed"] * (t + h - self._start_time)
         sim = self.sim
         if h != sim.integ.dt and not math.isclose(sim.integ.dt, h, rel_tol=1e-12, abs_tol=0.0):
             sim.set_dt(h)
-        if self.n_pantographs == 1:  # the per-step path of the usual single-pantograph FMU
-            x = v[self._x0n[0]] + dx
-            self._check_on_line(0, x, t + h)
-            point = self.model.point(x)
-            sim.step_point(point, v[self._Fn[0]])
-            xs, points = (x,), (point,)
-        else:
-            xs = [v[name] + dx for name in self._x0n]
-            for i, x in enumerate(xs):
-                self._check_on_line(i, x, t + h)
-            points = [self.model.point(x) for x in xs]
-            idx, val = [], []
-            for pt, F in zip(points, self._Fn):
-                idx += pt.idx
-                val += [Nk * v[F] for Nk in pt.N]
-            sim.integ.step(idx, val)
+        if self._step1 is not None:  # one pantograph
+            return self._step1(t, h)
+        dx = v["speed"] * (t + h - self._start_time)
+        xs = [v[name] + dx for name in self._x0n]
+        for i, x in enumerate(xs):
+            self._check_on_line(i, x, t + h)
+        points = [self.model.point(x) for x in xs]
+        idx, val = [], []
+        for pt, F in zip(points, self._Fn):
+            idx += pt.idx
+            val += [Nk * v[F] for Nk in pt.N]
+        sim.integ.step(idx, val)
         self._publish(xs, points, uplift=True)
 
     def _check_on_line(self, i, x, t):
