@@ -429,11 +429,11 @@ class Integrator:
         ra, rr = (Y[0], Y[3]) if par == 0 else (Y[3], Y[0])
         ru, rs = Y[1], Y[2]
         rhs = rr  # zero (cleared when it last held the acceleration, or at set-up)
+        m = self._mv[3 if par == 0 else 0]  # the work row as a memoryview (scalar access)
         _csr_matvec(self._KD, self._us, rhs)  # rhs = K u~ + D s / mu (class Notes)
         # external forces (1+al) f_{n+1} - al f_n, the sparse parts through a memoryview of the
         # work row (Python floats, no NumPy scalars)
         if f_idx is not None or (al and self._f_prev_idx):
-            m = self._mv[3 if par == 0 else 0]
             if f_idx is not None:
                 c = 1.0 + al
                 for i, fv in zip(f_idx, f_val):
@@ -453,7 +453,6 @@ class Integrator:
             _daxpy(rs, rhs, n, self._sigma)  # rhs := a_{n+1} of the linear step (+ sigma s, Notes)
         if self.nonlinear is not None:
             self.nonlinear.correct(Y, rhs, par)  # in place: slack-dropper correction
-        m = self._mv[3 if par == 0 else 0]  # the work row: a_{n+1}
         if not all(math.isfinite(m[i]) for i in self._finite_probe):  # NaN/Inf reach these (init)
             raise SolverError(f"non-finite state at t = {self.t + self.dt:.6g} s")
         # correctors (3.53)/(3.64) on the stored rows, in place (u first: it uses the old s)

@@ -174,8 +174,25 @@ class Catenary(PantocatSlave):
         self._probe_names = self.names("probe_z") + self.names("probe_v")
         self.v["uplift_max"] = 0.0
         self._lo, self._hi = lo, hi
+        self._publish_fixed = self._fixed_outputs()
         self._publish([self.v[name] for name in self._x0n])
         self._step1 = self._single_step() if self.n_pantographs == 1 else None
+
+    def _fixed_outputs(self):
+        """The outputs at fixed places (support uplifts -> uplift_max, probes) as one closure
+        over the prepared read-out: ``publish(uplift)`` (``uplift``: also update uplift_max)."""
+        v, readout, nu, probes = self.v, self._readout.values, self._nu, self._probe_names
+
+        def publish(uplift):
+            vals = readout()  # [support uplifts..., probe z..., probe v...]
+            if uplift and nu:
+                u = max(vals[:nu])
+                if u > v["uplift_max"]:
+                    v["uplift_max"] = u
+            for name, val in zip(probes, vals[nu:]):
+                v[name] = val
+
+        return publish
 
     def _single_step(self):
         """The per-step path of the usual single-pantograph FMU as one closure: the objects it
@@ -183,10 +200,9 @@ class Catenary(PantocatSlave):
         runs cold; measured).  Same operations as the general path of :meth:`on_step`."""
         v, sim = self.v, self.sim
         point, step_point, state_at = self.model.point, sim.step_point, sim.state_at
-        readout = self._readout.values
         x0n, Fn, xn, zn, vn = self._x0n[0], self._Fn[0], self._xn[0], self._zn[0], self._vn[0]
-        lo, hi, nu, probes, start, check = (self._lo, self._hi, self._nu, self._probe_names,
-                                            self._start_time, self._check_on_line)
+        lo, hi, start = self._lo, self._hi, self._start_time
+        check, publish = self._check_on_line, self._publish_fixed
 
         def step(t, h):
             x = v[x0n] + v["speed"] * (t + h - start)
@@ -196,13 +212,7 @@ class Catenary(PantocatSlave):
             step_point(p, v[Fn])
             v[xn] = x
             v[zn], v[vn] = state_at(p)
-            vals = readout()  # [support uplifts..., probe z..., probe v...]
-            if nu:
-                u = max(vals[:nu])
-                if u > v["uplift_max"]:
-                    v["uplift_max"] = u
-            for name, val in zip(probes, vals[nu:]):
-                v[name] = val
+            publish(True)
 
         return step
 
@@ -242,14 +252,7 @@ class Catenary(PantocatSlave):
         for i, (x, pt) in enumerate(zip(xs, points)):
             v[self._xn[i]] = float(x)
             v[self._zn[i]], v[self._vn[i]] = sim.state_at(pt)
-        vals = self._readout.values()  # [support uplifts..., probe z..., probe v...]
-        nu = self._nu
-        if uplift and nu:
-            u = max(vals[:nu])
-            if u > v["uplift_max"]:
-                v["uplift_max"] = u
-        for name, val in zip(self._probe_names, vals[nu:]):
-            v[name] = val
+        self._publish_fixed(uplift)
 
     # ------------------------------------------------------------------ state
     def _state_extra(self):
