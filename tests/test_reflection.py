@@ -84,3 +84,69 @@ def test_fe_dropper_between_two_wires_matches_the_junction_coefficients():
     i = np.argmin(np.abs(f - 1.0))
     assert T_same[i] == pytest.approx(a, abs=1e-3) and T_other[i] == pytest.approx(a, abs=1e-3)
     assert R[i] == pytest.approx(1 - a, abs=1e-3)
+
+
+# ---------------------------------------------------------- masts (§4.2.3, §4.3.4)
+def test_ground_support_reflects_fully_at_0Hz_and_is_a_string_network_node():
+    w = 2 * np.pi * np.array([0.0, 0.5, 5.0, 50.0, 500.0])
+    r = reflection.ground_support(w, ZC, k=2673.58, m=0.33)
+    assert r["R"][0] == -1.0 and abs(r["R"][2]) < 0.3  # mast-like at 0 Hz, nearly transparent at 5 Hz
+    assert np.allclose(reflection.ground_support(w, ZC)["T"], 1.0)  # nothing attached: transparent
+    assert np.allclose(np.abs(r["R"]) ** 2 + np.abs(r["T"]) ** 2, 1.0, atol=1e-12)  # lossless (d = 0)
+    net = reflection.StringNetwork()
+    net.add_wire("c", 22e3, 1.35, [0.0])
+    net.add_ground("c", 0.0, 2673.58)
+    net.add_mass("c", 0.0, 0.33)
+    V = net.velocity(w[1:], [("c", 0.0, 1.0)], "c", 0.0)  # a force F is an incident wave F / (2 Z)
+    assert np.allclose(V * 2 * ZC, r["T"][1:], rtol=1e-12, atol=1e-14)
+
+
+def test_string_network_dropper_is_the_junction():
+    w = 2 * np.pi * np.array([0.3, 3.0, 17.0, 60.0])
+    net = reflection.StringNetwork()
+    net.add_wire("c", 22e3, 1.35, [5.0])
+    net.add_wire("m", 16e3, 1.08, [5.0])
+    net.add_link("c", 5.0, "m", 5.0, 1e5, 3.0)
+    net.add_mass("c", 5.0, 0.165)
+    net.add_mass("m", 5.0, 0.195)
+    r = reflection.junction(w, ZC, 0.165, ZM, 0.195, k=1e5, d=3.0)
+    assert np.allclose(2 * ZC * net.velocity(w, [("c", 5.0, 1.0)], "c", 5.0), r["T_same"], rtol=1e-12)
+    assert np.allclose(2 * ZC * net.velocity(w, [("c", 5.0, 1.0)], "m", 5.0), r["T_other"], rtol=1e-12)
+    with pytest.raises(ValueError, match="no node at x = 7"):
+        net.velocity(w, [("c", 7.0, 1.0)], "c", 5.0)
+
+
+def test_boundary_segment_bounce_series_is_the_exact_string_network():
+    """Mast (bracket spring) at 0, dropper at L on the messenger, drop on the contact wire under the
+    dropper, steady arm transparent: the closed-form bounce sum equals the network solve."""
+    L, xp, c = 4.5, 2.25, np.sqrt(16e3 / 1.08)
+    w = 2 * np.pi * np.linspace(0.2, 300.0, 97)
+    net = reflection.StringNetwork()
+    net.add_wire("c", 22e3, 1.35, [0.0, L])
+    net.add_wire("m", 16e3, 1.08, [0.0, xp, L])
+    net.add_ground("m", 0.0, 5e5)
+    net.add_link("c", L, "m", L, 1e5)
+    net.add_mass("c", L, 0.195)
+    net.add_mass("m", L, 0.195)
+    src = reflection.junction(w, ZC, 0.195, ZM, 0.195, k=1e5)["T_other"] / (2 * ZC)
+    series = reflection.boundary_segment(w, L, xp, c, src, reflection.ground_support(w, ZM, k=5e5)["R"],
+                                         reflection.junction(w, ZM, 0.195, ZC, 0.195, k=1e5)["R"])
+    exact = net.velocity(w, [("c", L, 1.0)], "m", xp)
+    assert np.allclose(series, exact, rtol=1e-10, atol=1e-16)
+
+
+def test_bounce_levels_follow_the_0Hz_coefficients():
+    L, xp, c, V0 = 4.5, 2.25, 121.716, 0.6
+    Rd = -ZC / (ZC + ZM)  # messenger wave at a dropper, 0 Hz (eq. 4.87: T = Z_m / (Z_m + Z_c))
+    t, lv = reflection.bounce_levels(L, xp, c, V0, -1.0, Rd, 6)
+    assert np.allclose(t, np.array([2.25, 6.75, 11.25, 15.75, 20.25, 24.75]) / c)
+    assert np.allclose(lv, [V0, 0.0, V0 * 0.5673, 0.0, V0 * 0.5673 ** 2, 0.0], atol=2e-5)
+    # an elastic bracket: the level after the reflection is V0 (1 + R)
+    _, lv2 = reflection.bounce_levels(L, xp, c, V0, -0.5, Rd, 2)
+    assert lv2[1] == pytest.approx(0.5 * V0)
+
+
+def test_step_response_of_a_delay_is_the_delayed_ramp():
+    c, x = 120.0, 6.0
+    t, v = reflection.step_response(lambda w: np.exp(-1j * w * x / c), 2.0, 5e-3, 0.2)
+    assert np.max(np.abs(v - reflection.ramp_step(t - x / c, 2.0, 5e-3))) < 1e-6

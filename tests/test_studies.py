@@ -212,3 +212,26 @@ def test_wave_speed_study_measures_phase_and_group_velocity(tmp_path):
         parse_study({"study": "wave_speeds", "freqs": [20.0, 50.0], "dts": [1e-4]})
     with pytest.raises(ValidationError, match=r"dts\[0\]: .* too coarse"):
         parse_study({"study": "wave_speeds", "freqs": [100.0], "dts": [3e-3]})
+
+
+def test_mast_study_fe_matches_string_network_and_thesis_levels():
+    """§4.2.3 / §4.3.4: the FE line with string-like wires reproduces the exact string network
+    (bounce series = network to round-off when the steady arm is neglected) and the thesis's
+    0 Hz velocity levels on every plateau; the reference steady arm changes the levels
+    measurably (the thesis's analytic model neglects it); the bracket reflects fully."""
+    from pantocat.studies.chapter4 import mast_study
+
+    r = mast_study(t_end=0.2, n_levels=5)
+    s = r.summary
+    rms = s["rms_over_V0"]
+    assert rms["bounce_series_vs_network (steady arm neglected)"] < 1e-12
+    assert rms["FE_strings_vs_network (steady arm neglected)"] < 0.01
+    assert rms["FE_strings_vs_network (reference steady arm)"] < 0.01
+    assert rms["steady_arm_effect (network reference - neglected)"] > 0.02
+    assert s["plateau_check"]["max_abs_diff_over_V0"] < 0.005
+    assert s["levels"]["velocity_m_per_s"][2] == pytest.approx(0.6 * 0.5673, abs=1e-4)
+    assert s["support_reflections"]["MW"]["reflected_over_incident_10ms_after_arrival"] == pytest.approx(1.0, abs=0.01)
+    assert s["support_reflections"]["CW"]["reflected_over_incident_10ms_after_arrival"] < 0.15
+    assert s["excitation"]["step_force_N"] == pytest.approx(2 * 0.6 * (172.337 + 131.453), rel=1e-4)
+    with pytest.raises(ValidationError, match="measure_at: must lie inside the boundary segment"):
+        parse_study({"study": "mast", "segment_length": 4.5, "measure_at": 5.0})

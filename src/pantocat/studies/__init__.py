@@ -136,6 +136,23 @@ STUDIES: dict[str, tuple[str, dict, str]] = {
         "fe_check": ("bool", True, None, ""),
         "fe_f_max": _f(40.0, 1.0, 80.0, unit="Hz"),
     }, "reflection/transmission at claw masses and a dropper, 0 Hz values, FE check (Figs 4.2, 4.5-4.8)"),
+    "mast": ("chapter4.mast_study", {
+        "segment_length": _f(4.5, 0.5, 20.0, unit="m"),
+        "measure_at": _f(2.25, 0.0, 20.0, lo_open=True, hi_open=True, unit="m"),
+        "input_velocity": _f(0.6, 0.0, 10.0, lo_open=True, unit="m/s"),
+        "ramp": _f(5e-3, 1e-3, 0.05, unit="s"),
+        "t_end": _f(0.4, 0.05, 0.4, unit="s"),
+        "dropper_k": _f(1e5, 0.0, 1e9, lo_open=True, unit="N/m"),
+        "dropper_mass": _f(0.195, 0.0, 100.0, unit="kg"),
+        "mast_stiffness": _f(5e5, 0.0, 1e10, lo_open=True, unit="N/m"),
+        "steady_arm_stiffness": _f(2673.58, 0.0, 1e8, unit="N/m"),
+        "steady_arm_mass": _f(0.33, 0.0, 100.0, unit="kg"),
+        "element_length": _f(0.1, 0.0, 0.25, lo_open=True, unit="m"),
+        "dt_fine": _f(1e-4, 0.0, 2e-4, lo_open=True, unit="s"),
+        "dt_thesis": _f(1e-3, 0.0, 3e-3, lo_open=True, unit="s"),
+        "alpha": _f(-0.1, -1.0 / 3.0, 0.0),
+        "n_levels": _i(8, 2, 20),
+    }, "messenger wave trapped between mast and last dropper: levels, exact string network, FE (Figs 4.13-4.14, 4.20-4.21)"),
 }
 
 
@@ -262,6 +279,13 @@ def parse_study(data: dict, source: str = "study") -> tuple[str, dict, str]:
         pw = kwargs.get("peak_window", schema["peak_window"][1])
         if not pw[0] < pw[1]:
             p.add("peak_window", f"must be [low, high] with low < high (N/m), got {pw!r}")
+    if name == "mast":
+        L = kwargs.get("segment_length", schema["segment_length"][1])
+        xm = kwargs.get("measure_at", schema["measure_at"][1])
+        if not 0.0 < xm < L:
+            p.add("measure_at", f"must lie inside the boundary segment (0, segment_length = {L:g}) m, got {xm:g}")
+        if kwargs.get("dt_fine", 1e-4) >= kwargs.get("dt_thesis", 1e-3):
+            p.add("dt_fine", "must be < dt_thesis")
     if name == "frf":
         if kwargs.get("f_min", 0.1) >= kwargs.get("f_max", 200.0):
             p.add("f_max", "must be > f_min")

@@ -1,4 +1,4 @@
-"""Thesis chapter 4 studies: reflection and transmission at a lumped mass and a dropper.
+"""Thesis chapter 4 studies: reflection and transmission at a lumped mass, a dropper and a mast.
 
 :func:`reflection_study` gives the coefficients of :mod:`pantocat.reflection` against
 frequency for the claw masses of Table 4.1 (0.195 kg, 1 kg; Fig. 4.2) and for a dropper
@@ -6,7 +6,9 @@ between contact and messenger wire with a wave incident on either wire (Figs 4.5
 the 0 Hz values (4.86)-(4.87), and FE checks: a force pulse on the FE string with a
 point mass, transmitted amplitude spectrum against ``2 Z / (2 Z + i omega m)`` and the
 thesis's printed eq. (4.78) ``Z / (Z + i omega m)``; and the same on two FE wires joined
-by one dropper against the analytic junction ("FEM A" of §4.3.2).  No I/O, no plots.
+by one dropper against the analytic junction ("FEM A" of §4.3.2).  :func:`mast_study`: the
+messenger wave trapped between the mast bracket and the last dropper (§4.2.3, §4.3.4), FE
+against the thesis's levels and the exact string network.  No I/O, no plots.
 """
 
 from __future__ import annotations
@@ -149,3 +151,219 @@ def fe_dropper_transmission(k=1e5, clamp=0.195, L=200.0, xd=100.0, xf=40.0, x1=7
     good = np.abs(Vi) > 1e-3 * np.abs(Vi).max()
     den = np.where(good, np.abs(Vi), 1.0)
     return f, np.abs(Vr) / den, np.abs(Vt) / den, np.abs(Vo) / den, good
+
+
+# ----------------------------------------------------------------------------- masts (§4.2.3, §4.3.4)
+def _mast_line(span, L, *, dropper=True, k_drop=1e5, m_drop=0.195, k_mast=5e5, k_sa=0.0, m_sa=0.0,
+               beams=False, element_length=0.1):
+    """FE line for the mast studies: two spans, the mast (messenger bracket ``k_mast``, steady arm
+    ``k_sa``, ``m_sa`` on the contact wire) at x = ``span``, the last dropper of the left span
+    far away and the first of the right span at ``L`` from the mast; absorbing ends, no gravity.
+    Wire data of the reference catenary; EI of the reference (``beams``) or ~0 (strings)."""
+    ref = reference_description()
+    cw, mw = ref.contact, ref.messenger
+    wires = [{"role": "contact", "tension": cw.tension, "mass_per_length": cw.mass_per_length,
+              "EI": cw.EI if beams else 1e-3, "end": "absorbing"},
+             {"role": "messenger", "tension": mw.tension, "mass_per_length": mw.mass_per_length,
+              "EI": mw.EI if beams else 1e-3, "end": "absorbing"}]
+    data = {"layout": {"n_spans": 2, "span": float(span), "encumbrance": 1.2}, "wires": wires,
+            "supports": {"steady_arm_stiffness": float(k_sa), "steady_arm_mass": float(m_sa),
+                         "messenger_support_stiffness": float(k_mast), "messenger_support_mass": 0.0}}
+    # a messenger needs a dropper per span: without the last dropper ("taken out", Fig 4.21) the
+    # span's only dropper sits at midspan, whose echoes arrive after the studied window
+    data["droppers"] = {"positions": [float(L) if dropper else 0.5 * span], "stiffness": float(k_drop),
+                        "mass_per_length": 0.0, "clamp_mass_contact": float(m_drop),
+                        "clamp_mass_messenger": float(m_drop), "tension_only": False}
+    data["presag"] = {"target_sag": [0.0]}
+    return CatenaryModel(parse_description(data, "mast study line"), element_length=element_length, gravity=0.0)
+
+
+def _wire_point(model, x, wire):
+    """Reduced DOF indices and Hermite weights of the point x on wire ``wire`` (0 CW, 1 MW)."""
+    mesh = model.mesh
+    j, N, _ = mesh.shape(float(x))
+    idx = [int(model.red[mesh.dof(j, wire, 0)]), int(model.red[mesh.dof(j, wire, 1)]),
+           int(model.red[mesh.dof(j + 1, wire, 0)]), int(model.red[mesh.dof(j + 1, wire, 1)])]
+    keep = [(i, float(w)) for i, w in zip(idx, np.ravel(N)) if i >= 0]
+    return [i for i, _ in keep], [w for _, w in keep]
+
+
+def fe_step_run(model, loads, stations, F0, tau, t_end, dt, scheme="newmark", alpha=-0.1):
+    """Velocities at ``stations`` [(x, wire)] after the ramped force steps ``loads`` [(x, wire, sign)].
+
+    Each load is ``sign * ramp_step(t, F0, tau)`` (thesis: a dropped mass).  Returns (t, V) with
+    V of shape (n_steps + 1, n_stations).
+    """
+    sim = model.dynamics(dt, scheme=scheme, alpha=alpha)
+    pts = [_wire_point(model, x, w) for x, w, _ in loads]
+    obs = [_wire_point(model, x, w) for x, w in stations]
+    n = int(round(t_end / dt))
+    V = np.zeros((n + 1, len(stations)))
+    for k in range(1, n + 1):
+        F = float(reflection.ramp_step(k * dt, F0, tau))
+        idx, val = [], []
+        for (pi, pw), (_, _, sign) in zip(pts, loads):
+            idx += pi
+            val += [sign * F * w for w in pw]
+        sim.integ.step(idx, val)
+        v = sim.integ.v
+        V[k] = [sum(w * v[i] for i, w in zip(oi, ow)) for oi, ow in obs]
+    return dt * np.arange(n + 1), V
+
+
+def _mast_network(span, L, x_p, *, dropper=True, k_drop=1e5, m_drop=0.195, k_mast=5e5, k_sa=0.0, m_sa=0.0,
+                  cw_nodes=()):
+    ref = reference_description()
+    cw, mw = ref.contact, ref.messenger
+    net = reflection.StringNetwork()
+    net.add_wire("c", cw.tension, cw.mass_per_length, sorted({span, span + L, *cw_nodes}))
+    net.add_wire("m", mw.tension, mw.mass_per_length, sorted({span, span + x_p, span + L}))
+    net.add_ground("m", span, k_mast)
+    net.add_ground("c", span, k_sa)
+    if m_sa:
+        net.add_mass("c", span, m_sa)
+    if dropper:
+        net.add_link("c", span + L, "m", span + L, k_drop)
+        net.add_mass("c", span + L, m_drop)
+        net.add_mass("m", span + L, m_drop)
+    return net
+
+
+def mast_study(segment_length=4.5, measure_at=2.25, input_velocity=0.6, ramp=5e-3, t_end=0.4, dropper_k=1e5,
+               dropper_mass=0.195, mast_stiffness=5e5, steady_arm_stiffness=2673.58, steady_arm_mass=0.33,
+               element_length=0.1, dt_fine=1e-4, dt_thesis=1e-3, alpha=-0.1, n_levels=8) -> StudyResult:
+    """The mast: trapped messenger waves (§4.2.3, Figs 4.13-4.14), FE against analytic (§4.3.4, Fig 4.20),
+    and the reflections at the mast bracket and the steady arm without a dropper (Fig 4.21).
+
+    A mass dropped under the last dropper (at ``segment_length`` from the mast) starts a velocity
+    step ``input_velocity`` on both wires (0 Hz: ``F0 = 2 V0 (Z_c + Z_m)``).  On the messenger the
+    wave is trapped between the bracket (R = -1) and the dropper (R = -Z_c / (Z_c + Z_m) at 0 Hz):
+    the velocity at ``measure_at`` from the mast steps through the levels of
+    :func:`pantocat.reflection.bounce_levels`.  Compared, at that point:
+
+    * the thesis's analytic model (steady-arm reflections neglected): the 0 Hz levels and the
+      closed-form bounce series with the frequency-dependent coefficients (dropper spring, claws);
+    * the exact string network (:class:`pantocat.reflection.StringNetwork`) and the FE line with
+      string-like wires, with a transparent and with the reference steady arm;
+    * the FE line with the reference wires (EI), HHT-alpha and Newmark at the thesis's 1 ms.
+    """
+    ref = reference_description()
+    cw, mw = ref.contact, ref.messenger
+    Zc, Zm = reflection.impedance(cw.tension, cw.mass_per_length), reflection.impedance(mw.tension, mw.mass_per_length)
+    cc, cm = math.sqrt(cw.tension / cw.mass_per_length), math.sqrt(mw.tension / mw.mass_per_length)
+    L, xp, V0 = float(segment_length), float(measure_at), float(input_velocity)
+    # FE line: two spans, the mast in the middle, long enough that no echo from the other droppers
+    # or the ends reaches the measuring point before t_end (the fastest path back: c_CW t_end)
+    span = max(60.0, 5.0 * math.ceil((max(cc, cm) * t_end + L + xp + 2.0) / 5.0))
+    F0 = 2.0 * V0 * (Zc + Zm)  # 0 Hz: the rigid junction radiates into four half-wires
+    R_d0 = -Zc / (Zc + Zm)  # wave on the messenger at the dropper, 0 Hz (eq. 4.87: T = Z_m / (Z_m + Z_c))
+    t_lv, lv = reflection.bounce_levels(L, xp, cm, V0, -1.0, R_d0, n_levels)
+    common = dict(k_drop=dropper_k, m_drop=dropper_mass, k_mast=mast_stiffness)
+    sa_ref = dict(k_sa=steady_arm_stiffness, m_sa=steady_arm_mass)
+    at = [(span + xp, 1)]
+    drop = [(span + L, 0, 1.0)]
+
+    # analytic: the bounce series (thesis model) and the exact network, transparent and reference steady arm
+    def bounce(w):
+        src = reflection.junction(w, Zc, dropper_mass, Zm, dropper_mass, k=dropper_k)["T_other"] / (2.0 * Zc)
+        R_mast = reflection.ground_support(w, Zm, k=mast_stiffness)["R"]
+        R_drop = reflection.junction(w, Zm, dropper_mass, Zc, dropper_mass, k=dropper_k)["R"]
+        return reflection.boundary_segment(w, L, xp, cm, src, R_mast, R_drop)
+
+    net_ideal = _mast_network(span, L, xp, **common)
+    net_sa = _mast_network(span, L, xp, **common, **sa_ref)
+    ta, v_bounce = reflection.step_response(bounce, F0, ramp, t_end)
+    _, v_net = reflection.step_response(lambda w: net_ideal.velocity(w, [("c", span + L, 1.0)], "m", span + xp),
+                                        F0, ramp, t_end)
+    _, v_net_sa = reflection.step_response(lambda w: net_sa.velocity(w, [("c", span + L, 1.0)], "m", span + xp),
+                                           F0, ramp, t_end)
+    # FE runs
+    t1, fe_ideal = fe_step_run(_mast_line(span, L, **common, element_length=element_length), drop, at, F0, ramp,
+                               t_end, dt_fine)
+    _, fe_sa = fe_step_run(_mast_line(span, L, **common, **sa_ref, element_length=element_length), drop, at, F0,
+                           ramp, t_end, dt_fine)
+    beams = _mast_line(span, L, **common, **sa_ref, beams=True, element_length=element_length)
+    t3, fe_hht = fe_step_run(beams, drop, at, F0, ramp, t_end, dt_thesis, scheme="hht", alpha=alpha)
+    _, fe_nm = fe_step_run(beams, drop, at, F0, ramp, t_end, dt_thesis, scheme="newmark")
+    _, fe_beam_fine = fe_step_run(beams, drop, at, F0, ramp, t_end, dt_fine, scheme="hht", alpha=alpha)
+
+    on = lambda t, v: np.interp(t1, t, v)  # noqa: E731 - common time base of the fine runs
+    levels_t = np.where(t1 < t_lv[0], 0.0, lv[np.clip(np.searchsorted(t_lv, t1, side="right") - 1, 0, None)])
+    tables = {"mast": {
+        "t [s]": t1,
+        "0 Hz levels (thesis) [m/s]": levels_t,
+        "bounce series, steady arm neglected [m/s]": on(ta, v_bounce),
+        "string network, steady arm neglected [m/s]": on(ta, v_net),
+        "string network, reference steady arm [m/s]": on(ta, v_net_sa),
+        "FE strings, steady arm neglected [m/s]": fe_ideal[:, 0],
+        "FE strings, reference steady arm [m/s]": fe_sa[:, 0],
+        f"FE beams HHT alpha={alpha:g} dt={dt_fine:g} s [m/s]": fe_beam_fine[:, 0],
+        f"FE beams HHT alpha={alpha:g} dt={dt_thesis:g} s [m/s]": on(t3, fe_hht[:, 0]),
+        f"FE beams Newmark dt={dt_thesis:g} s [m/s]": on(t3, fe_nm[:, 0]),
+    }}
+    # plateaus: the FE (strings, steady arm neglected) half-way between two fronts against the levels
+    gaps = np.diff(np.append(t_lv, t_lv[-1] + (t_lv[-1] - t_lv[-2])))
+    mids = t_lv + 0.5 * gaps
+    ok = mids <= t_end
+    plateau_fe = np.interp(mids[ok], t1, fe_ideal[:, 0])
+
+    # Fig 4.21: no dropper; a step on the messenger at L from the bracket, one on the contact wire at
+    # L from the steady arm (reference supports); the wave measured half-way
+    free = _mast_line(span, L, dropper=False, **common, **sa_ref, element_length=element_length)
+    F1 = {"MW": 2.0 * V0 * Zm, "CW": 2.0 * V0 * Zc}  # a step V0 on a single wire
+    _, fe_free = fe_step_run(free, [(span + L, 1, F1["MW"] / F1["MW"]), (span + L, 0, F1["CW"] / F1["MW"])],
+                             [(span + xp, 1), (span + xp, 0)], F1["MW"], ramp, t_end, dt_fine)
+    refl = {"t [s]": t1}
+    reflected = {}
+    for name, wire, Z, c, k, m in (("MW", "m", Zm, cm, mast_stiffness, 0.0),
+                                   ("CW", "c", Zc, cc, steady_arm_stiffness, steady_arm_mass)):
+        net = reflection.StringNetwork()
+        T = Z * c
+        net.add_wire(wire, T, Z / c, [span, span + xp, span + L])
+        net.add_ground(wire, span, k)
+        if m:
+            net.add_mass(wire, span, m)
+        _, total = reflection.step_response(lambda w: net.velocity(w, [(wire, span + L, 1.0)], wire, span + xp),
+                                            F1[name], ramp, t_end)
+        incident = V0 * reflection.ramp_step(ta - (L - xp) / c, 1.0, ramp)  # the wave before the support
+        refl[f"{name} FE [m/s]"] = fe_free[:, 0 if name == "MW" else 1]
+        refl[f"{name} string network [m/s]"] = on(ta, total)
+        refl[f"{name} reflected wave (network) [m/s]"] = on(ta, total - incident)
+        R0 = reflection.ground_support(np.array([1e-9]), Z, k=k, m=m)["R"][0].real
+        t_arr = (L + xp) / c  # the reflected front reaches the measuring point
+        reflected[name] = {
+            "support_stiffness_N_per_m": k, "support_mass_kg": m, "R_at_0Hz": R0,
+            # a spring to ground reflects a step fully only after ~2 Z / k (high-pass R(omega))
+            "time_constant_2Z_over_k_s": 2.0 * Z / k if k else None,
+            "reflected_over_incident_10ms_after_arrival":
+                float(abs(np.interp(t_arr + 0.01, ta, total - incident)) / V0),
+            "reflected_over_incident_at_t_end": float(abs(np.interp(t_end, ta, total - incident)) / V0)}
+    tables["support_reflections"] = refl
+
+    rms = lambda a, b: float(np.sqrt(np.mean((a - b) ** 2)) / V0)  # noqa: E731
+    summary = {
+        "impedance_N_s_per_m": {"contact": Zc, "messenger": Zm},
+        "wave_speed_m_per_s": {"contact": cc, "messenger": cm},
+        "excitation": {"input_velocity_m_per_s": V0, "step_force_N": F0, "equivalent_dropped_mass_kg": F0 / 9.81,
+                       "ramp_s": ramp, "under_dropper_at_m_from_mast": L, "measured_at_m_from_mast": xp},
+        "coefficients_0Hz": {"R_mast": -1.0, "R_dropper_messenger": R_d0,
+                             "round_trip_attenuation": abs(R_d0), "round_trip_time_s": 2 * L / cm},
+        "levels": {"t_s": t_lv.tolist(), "velocity_m_per_s": lv.tolist()},
+        "plateau_check": {"t_s": mids[ok].tolist(), "FE_m_per_s": plateau_fe.tolist(),
+                          "max_abs_diff_over_V0": float(np.max(np.abs(plateau_fe - lv[ok])) / V0)},
+        "rms_over_V0": {
+            "bounce_series_vs_network (steady arm neglected)": rms(v_bounce, v_net),
+            "FE_strings_vs_network (steady arm neglected)": rms(fe_ideal[:, 0], on(ta, v_net)),
+            "FE_strings_vs_network (reference steady arm)": rms(fe_sa[:, 0], on(ta, v_net_sa)),
+            "steady_arm_effect (network reference - neglected)": rms(on(ta, v_net_sa), on(ta, v_net)),
+            "FE_beams_vs_strings (dispersion, reference steady arm)": rms(fe_beam_fine[:, 0], fe_sa[:, 0]),
+            f"FE_beams_HHT_dt{dt_thesis:g}_vs_dt{dt_fine:g}": rms(on(t3, fe_hht[:, 0]), fe_beam_fine[:, 0]),
+            f"FE_beams_Newmark_dt{dt_thesis:g}_vs_HHT_dt{dt_fine:g}": rms(on(t3, fe_nm[:, 0]), fe_beam_fine[:, 0]),
+        },
+        "support_reflections": reflected,
+    }
+    summary["fe_line"] = {"spans": 2, "span_m": span, "element_length_m": element_length,
+                          "mast_at_m": span, "strings_EI_N_m2": 1e-3,
+                          "beams_EI_N_m2": {"contact": cw.EI, "messenger": mw.EI}}
+    data = {"levels": (t_lv, lv), "alpha": alpha, "dt_fine": dt_fine, "dt_thesis": dt_thesis, "V0": V0}
+    return StudyResult("mast", tables, summary, data)

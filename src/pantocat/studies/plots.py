@@ -14,7 +14,7 @@ import numpy as np
 from .chapter2 import DROPPER_SPACING
 
 __all__ = ["plot_frf", "plot_geometric_force", "plot_routes", "plot_kc_sweep", "plot_head_mass", "plot_wave_speeds",
-           "plot_reflection", "PLOTTERS"]
+           "plot_reflection", "plot_mast", "PLOTTERS"]
 
 
 def _plt():
@@ -396,7 +396,53 @@ def plot_reflection(result, out_dir) -> list[str]:
     return [_save(fig, Path(out_dir) / "reflection.png")]
 
 
+def plot_mast(result, out_dir) -> list[str]:
+    """The messenger wave trapped at the mast (Figs 4.14, 4.20) and the support reflections (Fig 4.21)."""
+    plt = _plt()
+    m, r, s = result.tables["mast"], result.tables["support_reflections"], result.summary
+    t = 1e3 * m["t [s]"]
+    ex = s["excitation"]
+    al, dtf, dtt = result.data["alpha"], result.data["dt_fine"], result.data["dt_thesis"]
+    fig, axes = plt.subplots(1, 3, figsize=(17, 4.8))
+    ax = axes[0]
+    ax.plot(t, m["0 Hz levels (thesis) [m/s]"], "k-", lw=2.5, alpha=0.35, label="0 Hz levels (thesis model)")
+    ax.plot(t, m["bounce series, steady arm neglected [m/s]"], "C0", lw=1.2,
+            label="bounce series = string network (steady arm neglected)")
+    ax.plot(t, m["FE strings, steady arm neglected [m/s]"], "C1--", lw=1, label="FE strings (steady arm neglected)")
+    ax.plot(t, m["string network, reference steady arm [m/s]"], "C2", lw=1.2, label="string network, reference steady arm")
+    ax.plot(t, m["FE strings, reference steady arm [m/s]"], "C3--", lw=1, label="FE strings, reference steady arm")
+    for tl in s["levels"]["t_s"]:
+        ax.axvline(1e3 * tl, color="0.8", lw=0.6, zorder=0)
+    ax.set_title(f"messenger at {ex['measured_at_m_from_mast']:g} m from the mast, drop under the dropper at "
+                 f"{ex['under_dropper_at_m_from_mast']:g} m\n(R_mast = -1, R_dropper = "
+                 f"{s['coefficients_0Hz']['R_dropper_messenger']:.4f} at 0 Hz; Figs 4.13-4.14)", fontsize=9)
+    ax = axes[1]
+    ax.plot(t, m["0 Hz levels (thesis) [m/s]"], "k-", lw=2.5, alpha=0.35, label="0 Hz levels (thesis model)")
+    ax.plot(t, m[f"FE beams HHT alpha={al:g} dt={dtf:g} s [m/s]"], "C0", lw=1.2, label=f"FE beams, HHT α = {al:g}, dt = {dtf:g} s")
+    ax.plot(t, m[f"FE beams HHT alpha={al:g} dt={dtt:g} s [m/s]"], "C1", lw=1, label=f"FE beams, HHT α = {al:g}, dt = {dtt:g} s")
+    ax.plot(t, m[f"FE beams Newmark dt={dtt:g} s [m/s]"], "C3:", lw=1.2, label=f"FE beams, Newmark, dt = {dtt:g} s")
+    ax.set_title("reference wires (EI), reference steady arm: dispersion and the two schemes (Fig 4.20)", fontsize=9)
+    ax = axes[2]
+    for name, col in (("MW", "C0"), ("CW", "C3")):
+        ax.plot(t, r[f"{name} string network [m/s]"], col, lw=1.2, label=f"{name}: total (string network)")
+        ax.plot(t, r[f"{name} FE [m/s]"], "--", color=col, lw=1, label=f"{name}: total (FE strings)")
+        ax.plot(t, r[f"{name} reflected wave (network) [m/s]"], ":", color=col, lw=1.5, label=f"{name}: reflected wave")
+    sr = s["support_reflections"]
+    ax.set_title(f"no dropper: step {ex['input_velocity_m_per_s']:g} m/s at {ex['under_dropper_at_m_from_mast']:g} m "
+                 f"from the support (Fig 4.21)\nbracket reflects fully; steady arm "
+                 f"{100 * sr['CW']['reflected_over_incident_10ms_after_arrival']:.0f} % after 10 ms "
+                 f"(2Z/k = {1e3 * sr['CW']['time_constant_2Z_over_k_s']:.0f} ms)", fontsize=9)
+    for ax in axes:
+        ax.set_xlabel("time after the drop t [ms]")
+        ax.set_ylabel("vertical velocity [m/s]")
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=7)
+    fig.tight_layout()
+    return [_save(fig, Path(out_dir) / "mast.png")]
+
+
 PLOTTERS = {
+    "mast": plot_mast,
     "reflection": plot_reflection,
     "wave_speeds": plot_wave_speeds,
     "frf": plot_frf,
