@@ -149,3 +149,30 @@ F0 = 150.0
     assert (fmu_dir / "pantograph_2_masses" / "Pantograph.fmu").is_file()
     st = json.loads((tmp_path / "out" / "summary.json").read_text())["statistics"]
     assert 100.0 < st["Fm"] < 150.0  # F0 less the roof spring's share (k1 x mean frame rise)
+
+
+@pytest.mark.fmu
+def test_run_with_two_pantographs_builds_a_two_point_catenary(tmp_path, built_fmus, capsys):
+    """run.spacing: `pantocat run` builds a Catenary.fmu with two contact points, prints one
+    statistics table per pantograph and writes per-pantograph columns, statistics and figures."""
+    scen = write(tmp_path, SHORT.replace("[run]\nspeed_kmh = 300.0", "[run]\nspeed_kmh = 300.0\nx0 = 60.0\n"
+                                         "spacing = [40.0]") + "[analysis]\nx_start = 62.0\nx_end = 150.0\n")
+    fmu_dir = built_fmus["Pantograph"].parent
+    out = tmp_path / "out"
+    code = cli.main(["run", str(scen), "--out", str(out), "--no-progress", "--fmu-dir", str(fmu_dir)])
+    text = capsys.readouterr().out
+    assert code == 0
+    assert (fmu_dir / "catenary_2_pantographs" / "Catenary.fmu").is_file()
+    assert "pantograph 1 (leading)" in text and "pantograph 2 (trailing, 40 m behind)" in text
+    summary = json.loads((out / "summary.json").read_text())
+    pans = summary["pantographs"]
+    assert [p["role"] for p in pans] == ["leading", "trailing"] and pans[1]["x0_m"] == 20.0
+    assert pans[0]["statistics"] == summary["statistics"]
+    for p in pans:
+        assert 100.0 < p["statistics"]["Fm"] < 200.0
+    for name in ("contact_force_1.png", "contact_force_2.png", "contact_force_pantographs.png", "uplift.png",
+                 "spectrum_2.png", "head_trajectory_2.png"):
+        assert (out / name).is_file() and name in summary["files"]
+    data = np.genfromtxt(out / "timeseries.csv", delimiter=",", names=True, skip_header=1)
+    assert data.dtype.names[:3] == ("t", "x1", "x2")  # genfromtxt drops the brackets of x[1], x[2]
+    assert np.allclose(data["x1"] - data["x2"], 40.0)

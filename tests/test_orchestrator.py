@@ -358,3 +358,115 @@ def test_ctrl_c_stops_cleanly_and_keeps_what_was_computed(built_fmus):
     assert np.all(np.isfinite(r.F_contact))
     assert sim.pan is None and sim.cat is None
     assert signal.getsignal(signal.SIGINT) is signal.default_int_handler
+
+
+# ----------------------------------------------------------------------------- several pantographs
+def _two_pantograph_data(**run):
+    return short_data(run={"x0": 30.0, "spacing": [20.0], "distance": 60.0, **run},
+                      analysis={"x_start": 35.0, "x_end": 65.0})
+
+
+@pytest.fixture(scope="module")
+def catenary2_fmu(tmp_path_factory):
+    import build as build_script
+
+    return build_script.build(["Catenary"], dest=tmp_path_factory.mktemp("cat2"), pantographs=2)["Catenary"]
+
+
+@fmu
+def test_two_pantographs_equal_the_in_process_coupled_loop(built_fmus, catenary2_fmu, tmp_path):
+    """run.spacing: both pantographs through the FMUs (Catenary.fmu with two contact points,
+    two Pantograph.fmu instances, Gauss-Seidel) equal the same loop in process to round-off;
+    outputs per pantograph."""
+    from pantocat.cli import write_outputs
+
+    sc = parse_scenario(_two_pantograph_data(), source="two", base_dir=SCENARIOS)
+    assert sc.run.x0s == [30.0, 10.0]
+    res = Cosimulation(sc, built_fmus["Pantograph"], catenary2_fmu).run(progress=False)
+    assert res.n_pantographs == 2 and res.F_contact.shape == (sc.run.n_steps + 1, 2)
+    model = CatenaryModel(sc.description(), element_length=sc.catenary.element_length)
+    sim = model.dynamics(sc.run.dt, scheme=sc.catenary.scheme, alpha=sc.catenary.alpha)
+    pans = [PantographModel(sc.pantograph.params(), kc=sc.pantograph.kc) for _ in range(2)]
+    x0 = np.array(sc.run.x0s)
+    for p, z in zip(pans, model.static_height(x0)):
+        p.initialize(float(z))
+    F = [p.F_contact for p in pans]
+    hist = [F]
+    for n in range(sc.run.n_steps):
+        xs = x0 + sc.run.speed * (n + 1) * sc.run.dt
+        sim.step(xs, F)
+        z, v = sim.wire_height(xs), model.interpolate(sim.integ.v, xs)
+        for p, zi, vi in zip(pans, z, v):
+            p.step(sc.run.dt, float(zi), float(vi))
+        F = [p.F_contact for p in pans]
+        hist.append(F)
+    hist = np.array(hist)
+    assert np.max(np.abs(res.F_contact - hist)) < 1e-9 * np.max(hist)
+    assert np.allclose(res.x, x0 + sc.run.speed * res.t[:, None], atol=1e-9)
+    out = write_outputs(res, sc, tmp_path / "out", plots=False)
+    assert [p["x0_m"] for p in out["summary"]["pantographs"]] == [30.0, 10.0]
+    header = (tmp_path / "out" / "timeseries.csv").read_text().splitlines()[1]
+    assert "F_contact[1],F_contact[2]" in header and "z_head[2]" in header
+    lead = res.pantograph(0)
+    assert lead.F_contact.ndim == 1 and np.array_equal(lead.F_contact, res.F_contact[:, 0])
+
+
+@fmu
+def test_trailing_pantograph_reaches_the_leading_one_only_at_the_wave_speed(built_fmus, catenary2_fmu):
+    """Causality: the wave front from the trailing pantograph (20 m behind) catches up with the
+    leading one at the relative speed c - v, after s / (c - v) = 0.515 s (c = sqrt(T/mu) of the
+    contact wire).  The leading pantograph's force departs from the single-pantograph run's by
+    1 N (~1 % of sigma) within 5 % of that time; before, only the exponentially small
+    dispersive precursor of the beam (bending waves run faster) is there."""
+    sc2 = parse_scenario(_two_pantograph_data(), source="two", base_dir=SCENARIOS)
+    sc1 = parse_scenario(short_data(run={"x0": 30.0, "distance": 60.0}, analysis={"x_start": 35.0, "x_end": 65.0}),
+                         source="one", base_dir=SCENARIOS)
+    two = Cosimulation(sc2, built_fmus["Pantograph"], catenary2_fmu).run(progress=False)
+    one = run_cosim(sc1, built_fmus)
+    c = math.sqrt(22e3 / 1.35)
+    t_arrive = 20.0 / (c - sc2.run.speed)
+    d = np.abs(two.F_contact[:, 0] - one.F_contact)
+    sigma = np.std(one.F_contact)
+    assert np.max(d[two.t < 0.6 * t_arrive]) < 1e-6 * sigma
+    t_front = two.t[np.argmax(d > 1.0)]
+    assert t_front == pytest.approx(t_arrive, rel=0.05)
+    assert np.max(d) > 0.05 * sigma
+
+
+def test_spacing_is_validated():
+    with pytest.raises(Exception) as ei:
+        parse_scenario(short_data(run={"x0": 10.0, "spacing": [20.0]}), source="bad", base_dir=SCENARIOS)
+    assert "run.spacing: the last pantograph would start at x = -10 m" in str(ei.value)
+    with pytest.raises(Exception) as ei:
+        parse_scenario(short_data(run={"x0": 50.0, "spacing": [30.0, 20.0], "iterative": True}), source="bad",
+                       base_dir=SCENARIOS)
+    assert "run.spacing: must be increasing" in str(ei.value)
+    with pytest.raises(Exception) as ei:
+        parse_scenario(_two_pantograph_data(iterative=True), source="bad", base_dir=SCENARIOS)
+    assert "run.iterative: the iterative coupling is implemented for one pantograph" in str(ei.value)
+    with pytest.raises(Exception) as ei:
+        parse_scenario(short_data(run={"x0": 30.0, "spacing": [20.0], "distance": 60.0},
+                                  analysis={"x_start": 35.0, "x_end": 80.0}), source="bad", base_dir=SCENARIOS)
+    assert "analysis.x_end: the last pantograph (20 m behind) stops at x = 70 m" in str(ei.value)
+    sc = parse_scenario(_two_pantograph_data(), source="two", base_dir=SCENARIOS)
+    assert sc.run.n_pantographs == 2
+
+
+@fmu
+def test_a_single_point_catenary_fmu_is_refused_for_two_pantographs(built_fmus):
+    sc = parse_scenario(_two_pantograph_data(), source="two", base_dir=SCENARIOS)
+    with pytest.raises(CosimError, match="build one with `python build.py Catenary --pantographs 2`"):
+        Cosimulation(sc, built_fmus["Pantograph"], built_fmus["Catenary"])
+
+
+def test_two_pantographs_on_the_rigid_wire_are_independent(built_fmus):
+    """On the rigid wire the pantographs do not interact: the trailing one's force is the force of
+    a single pantograph started at its position (to round-off)."""
+    sc2 = parse_scenario(_two_pantograph_data(), source="two", base_dir=SCENARIOS)
+    sc2 = sc2.replace(catenary={"rigid": True})
+    two = Cosimulation(sc2, built_fmus["Pantograph"]).run(progress=False)
+    sc1 = sc2.replace(run={"x0": 10.0, "spacing": []})
+    one = Cosimulation(sc1, built_fmus["Pantograph"]).run(progress=False)
+    assert two.n_pantographs == 2 and one.n_pantographs == 1
+    assert np.allclose(two.x[:, 1], one.x, atol=1e-12)
+    assert np.max(np.abs(two.F_contact[:, 1] - one.F_contact)) < 1e-9 * np.max(one.F_contact)

@@ -68,6 +68,10 @@ def ensure_fmus(fmu_dir: str | Path | None = None, scenario=None) -> dict[str, P
         mod = _load_build_module(script)
         dest = Path(fmu_dir) if fmu_dir else mod.DEFAULT_DEST
         paths = {k: Path(v) for k, v in mod.build(dest=dest).items()}
+        K = getattr(getattr(scenario, "run", None), "n_pantographs", 1)
+        if K > 1:  # a Catenary.fmu with K contact points (indexed names, INTERFACE.md)
+            sub = dest / f"catenary_{K}_pantographs"
+            paths["Catenary"] = Path(mod.build(["Catenary"], dest=sub, pantographs=K)["Catenary"])
         pan = getattr(scenario, "pantograph", None)
         if pan is not None and len(pan.m) != 3:
             chain = {"m": list(pan.m), "k": list(pan.k), "d": list(pan.d), "F0": float(pan.F0)}
@@ -96,11 +100,13 @@ def _versions() -> dict:
     return out
 
 
-def analyse(result, scenario):
-    """``(ContactStatistics, filtered force)`` of a result over the scenario's analysis section."""
+def analyse(result, scenario, pantograph: int = 0):
+    """``(ContactStatistics, filtered force)`` of a result over the scenario's analysis section
+    (of pantograph ``pantograph``, 0 = leading, with several)."""
     from .geometric_force import lowpass_filtfilt
     from .statistics import contact_statistics
 
+    result = result.pantograph(pantograph)
     an = scenario.analysis
     x_end = an.x_end
     if not result.complete and result.x.size and result.x[-1] < x_end:
@@ -111,8 +117,8 @@ def analyse(result, scenario):
     return stats, filtered
 
 
-def format_statistics(stats, scenario) -> str:
-    """The statistics table printed by ``pantocat run``."""
+def format_statistics(stats, scenario, label: str = "") -> str:
+    """The statistics table printed by ``pantocat run`` (``label``: which pantograph)."""
     an = scenario.analysis
     rows = [
         ("section", f"{stats.section[0]:g} – {stats.section[1]:g} m ({stats.n_samples} samples)"
@@ -132,7 +138,7 @@ def format_statistics(stats, scenario) -> str:
     ]
     w = max(len(r[0]) for r in rows)
     head = f"{scenario.name}: {scenario.run.speed_kmh:g} km/h, F0 = {scenario.pantograph.F0:g} N, " \
-           f"kc = {scenario.pantograph.kc:g} N/m, dt = {scenario.run.dt:g} s"
+           f"kc = {scenario.pantograph.kc:g} N/m, dt = {scenario.run.dt:g} s" + (f" — {label}" if label else "")
     return "\n".join([head, "-" * len(head)] + [f"{k:<{w}}  {v}" for k, v in rows])
 
 
@@ -143,10 +149,17 @@ def write_outputs(result, scenario, out_dir, plots: bool = True, extra: dict | N
     result.to_csv(out / "timeseries.csv")
     stats = filtered = None
     stats_error = None
+    K = getattr(result, "n_pantographs", 1)
+    all_stats, all_filtered = [], []
     try:
-        stats, filtered = analyse(result, scenario)
+        for i in range(K):
+            st, fi = analyse(result, scenario, i)
+            all_stats.append(st)
+            all_filtered.append(fi)
+        stats, filtered = all_stats[0], all_filtered[0]
     except Exception as exc:  # noqa: BLE001 - e.g. an interrupted run shorter than the section
         stats_error = str(exc)
+        all_stats = []
     its = result.iterations[1:]
     summary = {
         "scenario": scenario.to_dict(),
@@ -167,15 +180,29 @@ def write_outputs(result, scenario, out_dir, plots: bool = True, extra: dict | N
         "versions": _versions(),
         "files": ["timeseries.csv", "summary.json"],
     }
+    if K > 1:
+        summary["pantographs"] = [
+            {"index": i + 1, "role": "leading" if i == 0 else "trailing", "x0_m": x0,
+             "behind_leading_m": scenario.run.x0 - x0,
+             "statistics": all_stats[i].to_dict() if all_stats else None}
+            for i, x0 in enumerate(scenario.run.x0s)]
     if extra:
         summary.update(extra)
     if plots and stats is not None:
         from . import plotting
 
-        pngs = plotting.plot_all(result, stats, filtered, scenario, out)
+        if K == 1:
+            pngs = plotting.plot_all(result, stats, filtered, scenario, out)
+        else:
+            pngs = []
+            for i in range(K):
+                pngs += plotting.plot_all(result.pantograph(i), all_stats[i], all_filtered[i], scenario, out,
+                                          label=f"pantograph {i + 1}", suffix=f"_{i + 1}", uplift=i == 0)
+            pngs.append(plotting.plot_pantographs([result.pantograph(i) for i in range(K)], all_stats,
+                                                  all_filtered, scenario, out / "contact_force_pantographs.png"))
         summary["files"] += [p.name for p in pngs]
     (out / "summary.json").write_text(json.dumps(summary, indent=2, allow_nan=False) + "\n", encoding="utf-8")
-    return {"summary": summary, "stats": stats}
+    return {"summary": summary, "stats": stats, "all_stats": all_stats}
 
 
 def _cmd_run(args) -> int:
@@ -220,7 +247,12 @@ def _cmd_run(args) -> int:
     res = write_outputs(result, scenario, out_dir, plots=plots,
                         extra={"wall_time_total_s": total, "fmus": {k: str(v) for k, v in fmus.items()}})
     if res["stats"] is not None:
-        print(format_statistics(res["stats"], scenario))
+        if scenario.run.n_pantographs == 1:
+            print(format_statistics(res["stats"], scenario))
+        else:
+            for i, (st, x0) in enumerate(zip(res["all_stats"], scenario.run.x0s)):
+                role = "leading" if i == 0 else f"trailing, {scenario.run.x0 - x0:g} m behind"
+                print(format_statistics(st, scenario, f"pantograph {i + 1} ({role})") + "\n")
     else:
         print(f"no statistics: {res['summary']['statistics_error']}", file=sys.stderr)
     if scenario.run.iterative and result.n_steps:

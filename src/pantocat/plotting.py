@@ -114,18 +114,48 @@ def plot_head_trajectory(result, path, title="") -> Path:
     return _save(fig, path)
 
 
-def plot_all(result, stats, filtered, scenario, out_dir) -> list[Path]:
-    """All four PNGs of a run into ``out_dir``; returns their paths."""
+def plot_all(result, stats, filtered, scenario, out_dir, label: str = "", suffix: str = "",
+             uplift: bool = True) -> list[Path]:
+    """The PNGs of a run (of one pantograph: ``result.pantograph(i)``) into ``out_dir``.
+
+    ``label`` is added to the titles and ``suffix`` to the file names (several pantographs);
+    ``uplift``: also the support-uplift figure (once per run).  Returns the paths.
+    """
     out = Path(out_dir)
     section = (scenario.analysis.x_start, scenario.analysis.x_end)
-    name = scenario.name
-    return [
-        plot_contact_force(result, stats, filtered, section, out / "contact_force.png", f"Contact force — {name}"),
-        plot_spectrum(result, section, out / "spectrum.png", scenario.analysis.lowpass_hz, scenario.run.speed,
-                      f"Contact-force amplitude spectrum — {name}"),
-        plot_uplift(result, scenario.span, out / "uplift.png", f"Contact-wire uplift — {name}"),
-        plot_head_trajectory(result, out / "head_trajectory.png", f"Pantograph head — {name}"),
+    name = scenario.name + (f", {label}" if label else "")
+    paths = [
+        plot_contact_force(result, stats, filtered, section, out / f"contact_force{suffix}.png",
+                           f"Contact force — {name}"),
+        plot_spectrum(result, section, out / f"spectrum{suffix}.png", scenario.analysis.lowpass_hz,
+                      scenario.run.speed, f"Contact-force amplitude spectrum — {name}"),
     ]
+    if uplift:
+        paths.append(plot_uplift(result, scenario.span, out / "uplift.png", f"Contact-wire uplift — {scenario.name}"))
+    paths.append(plot_head_trajectory(result, out / f"head_trajectory{suffix}.png", f"Pantograph head — {name}"))
+    return paths
+
+
+def plot_pantographs(results, stats, filtered, scenario, path) -> Path:
+    """Filtered contact force of every pantograph against its own position, with each one's
+    Fm and Fm +- 3 sigma over the analysed section (multiple-pantograph operation)."""
+    plt = _plt()
+    fig, ax = plt.subplots(figsize=(11, 4.8))
+    x0, x1 = scenario.analysis.x_start, scenario.analysis.x_end
+    for i, (r, st, f) in enumerate(zip(results, stats, filtered)):
+        sel = (r.x >= x0) & (r.x <= x1)
+        col = f"C{i}"
+        ax.plot(r.x[sel], f[sel], color=col, lw=1.0,
+                label=f"pantograph {i + 1} ({'leading' if i == 0 else 'trailing'}): Fm = {st.Fm:.1f} N, "
+                      f"sigma = {st.sigma:.1f} N, loss {st.contact_loss_percent:.2f} %")
+        for v, ls in ((st.Fm, "-"), (st.Fm_plus_3sigma, "--"), (st.Fm_minus_3sigma, "--")):
+            ax.axhline(v, color=col, ls=ls, lw=0.7, alpha=0.7)
+    ax.set_xlabel("position of each pantograph x [m]")
+    ax.set_ylabel(f"contact force, 0–{scenario.analysis.lowpass_hz:g} Hz [N]")
+    ax.set_title(f"Contact force of each pantograph over the analysed section — {scenario.name}")
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8, loc="upper left")
+    return _save(fig, path)
 
 
 def plot_static(report: dict, model, path, title="") -> Path:

@@ -17,6 +17,11 @@ naming the field and its allowed range)::
     iterative = false        # true: implicit coupling by rollback + quasi-Newton on F_contact
     tol = 1e-3               # N, > 0: iterative-mode tolerance on |dF_contact|
     max_iterations = 20      # integer in [2, 200]: iterative-mode cap per step
+    spacing = [200.0]        # m, each > 0, increasing, up to 3: further pantographs of the same
+                             #   type this far behind the leading one at x0 (multiple-pantograph
+                             #   operation, EN 50367); default [] = one pantograph.  Every
+                             #   pantograph must start on the line and pass the whole analysed
+                             #   section; explicit coupling only (iterative: one pantograph)
 
     [catenary]
     config = ""              # catenary description TOML, relative to this file; "" = built-in reference
@@ -89,6 +94,16 @@ class RunSettings:
     iterative: bool = False
     tol: float = 1e-3
     max_iterations: int = 20
+    spacing: list[float] = field(default_factory=list)  # m behind the leading pantograph
+
+    @property
+    def n_pantographs(self) -> int:
+        return 1 + len(self.spacing)
+
+    @property
+    def x0s(self) -> list[float]:
+        """Start positions of the pantographs, leading first [m]."""
+        return [self.x0] + [self.x0 - s for s in self.spacing]
 
     @property
     def n_steps(self) -> int:
@@ -277,7 +292,7 @@ def _numlist(p: Problems, path: str, v: Any, lo, lo_open, unit, max_len=None) ->
 
 _SECTIONS = {
     "run": {"speed_kmh", "speed", "x0", "distance", "duration", "end_margin", "dt", "coupling", "iterative",
-            "tol", "max_iterations"},
+            "tol", "max_iterations", "spacing"},
     "catenary": {"config", "n_spans", "element_length", "scheme", "alpha", "rigid"},
     "pantograph": {"m", "k", "d", "F0", "kc", "dc", "input_hold"},
     "analysis": {"x_start", "x_end", "lowpass_hz", "filter_order"},
@@ -401,6 +416,19 @@ def parse_scenario(data: dict, source: str = "scenario", base_dir: str | Path = 
     if "max_iterations" in rs:
         v = _int(p, "run.max_iterations", rs["max_iterations"], 2, 200)
         run.max_iterations = v if v is not None else run.max_iterations
+    if "spacing" in rs and rs["spacing"] != []:
+        v = _numlist(p, "run.spacing", rs["spacing"], 0.0, True, "m", max_len=3)
+        if v is not None:
+            if any(b <= a for a, b in zip(v, v[1:])):
+                p.add("run.spacing", f"must be increasing (distances behind the leading pantograph), got {v}")
+            elif run.x0 - v[-1] < 0.0:
+                p.add("run.spacing", f"the last pantograph would start at x = {run.x0 - v[-1]:g} m, before the "
+                      f"line start: raise run.x0 to at least {v[-1]:g} m or reduce the spacing")
+            else:
+                run.spacing = v
+        if run.spacing and run.iterative:
+            p.add("run.iterative", "the iterative coupling is implemented for one pantograph; use the "
+                  "explicit coupling (iterative = false) with run.spacing")
     end_margin = 5.0
     if "end_margin" in rs:
         v = _num(p, "run.end_margin", rs["end_margin"], lo=0.0, unit="m")
@@ -483,6 +511,10 @@ def parse_scenario(data: dict, source: str = "scenario", base_dir: str | Path = 
         elif not (run.x0 <= an.x_start and an.x_end <= x_run_end + 1e-6):
             p.add("analysis.x_end", f"the analysed section [{an.x_start:g}, {an.x_end:g}] m must lie within the "
                   f"run [{run.x0:g}, {x_run_end:g}] m")
+        elif run.spacing and an.x_end > x_run_end - run.spacing[-1] + 1e-6:
+            p.add("analysis.x_end", f"the last pantograph ({run.spacing[-1]:g} m behind) stops at "
+                  f"x = {x_run_end - run.spacing[-1]:g} m, before the end of the analysed section "
+                  f"{an.x_end:g} m: lower analysis.x_end, or lengthen the line (catenary.n_spans)")
 
     # ---------------------------------------------------------------- [output]
     os_ = _section(p, data, "output")

@@ -53,6 +53,19 @@ default) or ramps it linearly from the previous value (``"linear"``), see
   ``max_iterations`` evaluations without convergence the run stops with a
   :class:`CosimError`.  :attr:`CosimResult.iterations` records the count per step.
 
+Several pantographs
+-------------------
+A scenario with ``run.spacing`` (K > 1 pantographs of the same type, the leading one at
+``x0``, the others the given distances behind) needs a Catenary.fmu with K contact points
+(indexed names ``x0[i]``, ``F_contact[i]``, ``z_wire[i]``, ``v_wire[i]``,
+``x_contact[i]``; built by ``python build.py Catenary --pantographs K``).  One
+Pantograph.fmu instance per pantograph is initialized against the static wire height at
+its own start position.  Each step the catenary takes all K forces, then every pantograph
+steps with the wire state at its contact point: the fresh one (Gauss–Seidel) or the one of
+``t_n`` (Jacobi).  The iterative mode is implemented for one pantograph.
+:class:`CosimResult` then holds (n, K) arrays for the per-pantograph series, and
+:meth:`CosimResult.pantograph` gives the run as one pantograph sees it.
+
 Stability of the explicit coupling
 ----------------------------------
 Linearize in contact.  Seen from the contact point at the time scale of a
@@ -421,17 +434,44 @@ class CosimResult:
     wall_time: float = 0.0
     settings: dict = field(default_factory=dict)
     log: list = field(default_factory=list)
+    #: pantographs; with several, x .. v_head are (n, K) arrays, leading pantograph first
+    n_pantographs: int = 1
 
     COLUMNS = ("t", "x", "F_contact", "z_wire", "v_wire", "z_head", "v_head", "uplift_max")
+    PER_PANTOGRAPH = ("x", "F_contact", "z_wire", "v_wire", "z_head", "v_head")
 
     @property
     def complete(self) -> bool:
         return self.n_steps == self.n_steps_planned and not self.interrupted
 
+    def pantograph(self, i: int) -> "CosimResult":
+        """The result as seen by pantograph ``i`` (0 = leading): the same run with 1-D
+        per-pantograph series (itself for a single pantograph)."""
+        import dataclasses
+
+        if self.n_pantographs == 1:
+            if i != 0:
+                raise IndexError(f"pantograph {i}: this run has one pantograph")
+            return self
+        if not 0 <= i < self.n_pantographs:
+            raise IndexError(f"pantograph {i}: this run has {self.n_pantographs} (0 .. {self.n_pantographs - 1})")
+        return dataclasses.replace(self, n_pantographs=1,
+                                   **{c: getattr(self, c)[:, i].copy() for c in self.PER_PANTOGRAPH})
+
     def table(self) -> tuple[list[str], np.ndarray]:
-        """Column names and the 2-D array written by :meth:`to_csv`."""
-        cols = list(self.COLUMNS)
-        data = [getattr(self, c) for c in self.COLUMNS]
+        """Column names and the 2-D array written by :meth:`to_csv` (with several pantographs
+        the per-pantograph columns carry ``[i]``, i = 1 leading)."""
+        if self.n_pantographs == 1:
+            cols = list(self.COLUMNS)
+            data = [getattr(self, c) for c in self.COLUMNS]
+        else:
+            cols, data = ["t"], [self.t]
+            for c in self.PER_PANTOGRAPH:
+                for i in range(self.n_pantographs):
+                    cols.append(f"{c}[{i + 1}]")
+                    data.append(getattr(self, c)[:, i])
+            cols.append("uplift_max")
+            data.append(self.uplift_max)
         for i in range(self.probe_x.size):
             cols += [f"probe_z[{i + 1}]", f"probe_v[{i + 1}]"]
             data += [self.probe_z[:, i], self.probe_v[:, i]]
@@ -479,11 +519,16 @@ class Cosimulation:
         self.tol = float(sc.run.tol)
         self.max_iterations = int(sc.run.max_iterations)
         self.rigid = bool(sc.catenary.rigid)
+        self.x0s = list(getattr(sc.run, "x0s", [sc.run.x0]))
+        self.K = len(self.x0s)  # pantographs (leading first)
+        if self.iterative and self.K > 1:
+            raise CosimError("run.iterative is implemented for one pantograph (run.spacing gives several)")
         if self.iterative and self.coupling != "gauss-seidel":
             raise CosimError("run.iterative requires coupling = 'gauss-seidel' (the implicit step "
                              "uses the Gauss–Seidel ordering)")
         self._tmp = None
-        self.pan = None
+        self.pan = None  # the leading pantograph (= pans[0])
+        self.pans: list = []
         self.cat = None
         self.wire = None
         self._stop = False
@@ -507,7 +552,7 @@ class Cosimulation:
 
     def _log(self) -> list[str]:
         out = []
-        for s in (self.cat, self.pan):
+        for s in [self.cat] + list(self.pans):
             if s is not None:
                 out += s.messages
         return out
@@ -519,33 +564,46 @@ class Cosimulation:
 
     def _setup(self, pantograph_fmu, catenary_fmu, pan_values, cat_values):
         sc = self.scenario
+        K = self.K
         self.probe_x = np.asarray(sc.output.probes, dtype=float)
+        # the contact-point variables: plain names for one pantograph, indexed for several
+        # (INTERFACE.md; Catenary.fmu built with ``python build.py Catenary --pantographs K``)
+        idx = (lambda name, i: name) if K == 1 else (lambda name, i: f"{name}[{i + 1}]")
         # --------------------------------------------------------------- catenary
         if self.rigid:
             from ..catenary import CatenaryModel
 
             model = CatenaryModel(sc.description(), element_length=sc.catenary.element_length)
             self.probe_x = self.probe_x[:4]
-            self.wire = RigidWire(model, sc.run.speed, sc.run.x0, self.probe_x)
-            self._rigid = self.wire.table(np.arange(self.n_steps + 1) * self.dt)
+            self.wires = [RigidWire(model, sc.run.speed, x0, self.probe_x) for x0 in self.x0s]
+            self.wire = self.wires[0]
+            times = np.arange(self.n_steps + 1) * self.dt
+            self._rigid = [w.table(times) for w in self.wires]
         else:
             if catenary_fmu is None:
                 raise CosimError("a Catenary FMU is needed unless catenary.rigid = true")
             self.cat = cat = FmuSlave(catenary_fmu, "catenary")
+            if K > 1 and not (cat.has(f"F_contact[{K}]") and not cat.has(f"F_contact[{K + 1}]")):
+                have = len(cat.names("F_contact")) or 1
+                raise CosimError(f"catenary: the scenario has {K} pantographs but {cat.path.name} has {have} "
+                                 f"contact point(s); build one with `python build.py Catenary --pantographs {K}`")
             probe_names = cat.names("probe_x")
             self.probe_x = self.probe_x[:len(probe_names)]
-            values = {"config": self._config_path(), "speed": sc.run.speed, "x0": sc.run.x0,
+            values = {"config": self._config_path(), "speed": sc.run.speed,
                       "scheme": sc.catenary.scheme, "alpha": sc.catenary.alpha,
                       "element_length": sc.catenary.element_length}
+            for i, x0 in enumerate(self.x0s):
+                values[idx("x0", i)] = float(x0)
             for name, x in zip(probe_names, self.probe_x):
                 values[name] = float(x)
             values.update(cat_values)
             self._pz = cat.names("probe_z")[:self.probe_x.size]
             self._pv = cat.names("probe_v")[:self.probe_x.size]
-            self._cat_out = cat.vr(["z_wire", "v_wire", "x_contact", "uplift_max"] + self._pz + self._pv)
-            self._cat_in = cat.vr(["F_contact"])
-            self._cat_out_port = cat.real_port(["z_wire", "v_wire", "x_contact", "uplift_max"] + self._pz + self._pv)
-            self._cat_in_port = cat.real_port(["F_contact"])
+            contact = [idx(n, i) for i in range(K) for n in ("z_wire", "v_wire", "x_contact")]
+            self._cat_out = cat.vr(contact + ["uplift_max"] + self._pz + self._pv)
+            self._cat_in = cat.vr([idx("F_contact", i) for i in range(K)])
+            self._cat_out_port = cat.real_port(contact + ["uplift_max"] + self._pz + self._pv)
+            self._cat_in_port = cat.real_port([idx("F_contact", i) for i in range(K)])
             if cat.has("section_start") and cat.has("section_end"):  # uplift_max over the analysis section
                 values.setdefault("section_start", float(sc.analysis.x_start))
                 values.setdefault("section_end", float(sc.analysis.x_end))
@@ -553,28 +611,34 @@ class Cosimulation:
             cat.fmu.setupExperiment(startTime=self.t0, stopTime=self.t_end)
             cat.set(values)
             self._check(cat, n0, "setting the parameters")
-        # --------------------------------------------------------------- pantograph
-        self.pan = pan = FmuSlave(pantograph_fmu, "pantograph")
+        # --------------------------------------------------------------- pantographs
         pvals = sc.pantograph.fmu_values()
         pvals.update(pan_values)
         n_masses = len(sc.pantograph.m)
-        if pan.has(f"m{n_masses + 1}") or not pan.has(f"m{n_masses}"):
-            raise CosimError(f"pantograph: the scenario has {n_masses} masses but {pan.path.name} does not "
-                             f"have exactly the parameters m1..m{n_masses}")
         hold = getattr(sc.pantograph, "input_hold", "zoh")
-        if pan.has("input_hold"):
-            pvals.setdefault("input_hold", hold)
-        elif hold != "zoh":
-            raise CosimError(f"pantograph: input_hold = {hold!r} needs an FMU parameter 'input_hold'; "
-                             f"{pan.path.name} has only the zero-order hold (use input_hold = 'zoh')")
-        self._pan_out = pan.vr(["F_contact", "z_head", "v_head"])
-        self._pan_in = pan.vr(["z_wire", "v_wire"])
-        self._pan_out_port = pan.real_port(["F_contact", "z_head", "v_head"])
-        self._pan_in_port = pan.real_port(["z_wire", "v_wire"])
-        n0 = len(pan.messages)
-        pan.fmu.setupExperiment(startTime=self.t0, stopTime=self.t_end)
-        pan.set(pvals)
-        self._check(pan, n0, "setting the parameters")
+        self._pan_in_ports, self._pan_out_ports = [], []
+        for i in range(K):
+            pan = FmuSlave(pantograph_fmu, "pantograph" if K == 1 else f"pantograph{i + 1}")
+            self.pans.append(pan)
+            if pan.has(f"m{n_masses + 1}") or not pan.has(f"m{n_masses}"):
+                raise CosimError(f"pantograph: the scenario has {n_masses} masses but {pan.path.name} does not "
+                                 f"have exactly the parameters m1..m{n_masses}")
+            values = dict(pvals)
+            if pan.has("input_hold"):
+                values.setdefault("input_hold", hold)
+            elif hold != "zoh":
+                raise CosimError(f"pantograph: input_hold = {hold!r} needs an FMU parameter 'input_hold'; "
+                                 f"{pan.path.name} has only the zero-order hold (use input_hold = 'zoh')")
+            self._pan_out = pan.vr(["F_contact", "z_head", "v_head"])
+            self._pan_in = pan.vr(["z_wire", "v_wire"])
+            self._pan_out_ports.append(pan.real_port(["F_contact", "z_head", "v_head"]))
+            self._pan_in_ports.append(pan.real_port(["z_wire", "v_wire"]))
+            n0 = len(pan.messages)
+            pan.fmu.setupExperiment(startTime=self.t0, stopTime=self.t_end)
+            pan.set(values)
+            self._check(pan, n0, "setting the parameters")
+        self.pan = self.pans[0]
+        self._pan_out_port, self._pan_in_port = self._pan_out_ports[0], self._pan_in_ports[0]
         # --------------------------------------------------------------- initialization
         if self.cat is not None:
             n0 = len(self.cat.messages)
@@ -583,33 +647,44 @@ class Cosimulation:
             self._check(self.cat, n0, "initialization")
             out = self.cat.fmu.getReal(self._cat_out)
         else:
-            x, z, v = self.wire.at(0.0)
-            out = [z, v, x, 0.0]
-        zw, vw = out[0], out[1]
-        n0 = len(pan.messages)
-        pan.fmu.enterInitializationMode()
-        pan.fmu.setReal(self._pan_in, [zw, vw])
-        pan.fmu.exitInitializationMode()
-        self._check(pan, n0, "initialization")
-        F, zh, vh = pan.fmu.getReal(self._pan_out)
+            out = []
+            for w in self.wires:
+                x, z, v = w.at(0.0)
+                out += [z, v, x]
+            out.append(0.0)
+        pan_out = []
+        for i, pan in enumerate(self.pans):
+            zw, vw = out[3 * i], out[3 * i + 1]
+            n0 = len(pan.messages)
+            pan.fmu.enterInitializationMode()
+            pan.fmu.setReal(self._pan_in, [zw, vw])
+            pan.fmu.exitInitializationMode()
+            self._check(pan, n0, "initialization")
+            pan_out += pan.fmu.getReal(self._pan_out)
+        F = pan_out[0::3]
         if self.cat is not None:
-            self.cat.fmu.setReal(self._cat_in, [F])
-        self._init = (out, F, zh, vh)
+            self.cat.fmu.setReal(self._cat_in, F)
+        self._init = (out, pan_out)
 
     # ------------------------------------------------------------------ stepping
-    def _cat_step(self, t: float, F: float) -> list[float]:
+    def _cat_step(self, t: float, F) -> list[float]:
+        """Catenary step with the contact forces ``F`` (one per pantograph); returns
+        ``[z_wire, v_wire, x_contact] * K + [uplift_max] + probe_z + probe_v``."""
         if self.cat is None:
             n = int(round((t - self.t0) / self.dt)) + 1
-            x, z, v = (a[n] for a in self._rigid)
-            return [float(z), float(v), float(x), 0.0]
-        self._cat_in_port.set(F)
+            out = []
+            for x, z, v in self._rigid:
+                out += [float(z[n]), float(v[n]), float(x[n])]
+            return out + [0.0]
+        self._cat_in_port.set(*F)
         self._do_step(self.cat, t)
         return self._cat_out_port.get()
 
-    def _pan_step(self, t: float, zw: float, vw: float) -> list[float]:
-        self._pan_in_port.set(zw, vw)
-        self._do_step(self.pan, t)
-        return self._pan_out_port.get()
+    def _pan_step(self, t: float, zw: float, vw: float, i: int = 0) -> list[float]:
+        """Step of pantograph ``i`` with the wire state; returns ``[F_contact, z_head, v_head]``."""
+        self._pan_in_ports[i].set(zw, vw)
+        self._do_step(self.pans[i], t)
+        return self._pan_out_ports[i].get()
 
     def _do_step(self, slave: FmuSlave, t: float) -> None:
         from fmpy.fmi1 import FMICallException
@@ -622,15 +697,18 @@ class Cosimulation:
             raise CosimError(f"{slave.name}: fmi2DoStep at t = {t:.6g} s returned {label}",
                              log=slave.messages[n0:] or slave.messages[-5:]) from None
 
+    def _slaves(self) -> list:
+        return [s for s in [self.cat] + list(self.pans) if s is not None]
+
     def _states(self):
-        return [s.fmu.getFMUstate() for s in (self.cat, self.pan) if s is not None]
+        return [s.fmu.getFMUstate() for s in self._slaves()]
 
     def _restore(self, states):
-        for s, st in zip([s for s in (self.cat, self.pan) if s is not None], states):
+        for s, st in zip(self._slaves(), states):
             s.fmu.setFMUstate(st)
 
     def _free_states(self, states):
-        for s, st in zip([s for s in (self.cat, self.pan) if s is not None], states):
+        for s, st in zip(self._slaves(), states):
             try:
                 s.fmu.freeFMUstate(st)
             except Exception:  # noqa: BLE001
@@ -660,7 +738,7 @@ class Cosimulation:
             for k in range(self.max_iterations):
                 if k:
                     self._restore(states)
-                cat_out = self._cat_step(t, Fk)
+                cat_out = self._cat_step(t, (Fk,))
                 pan_out = self._pan_step(t, cat_out[0], cat_out[1])
                 G = pan_out[0]
                 r = G - Fk
@@ -737,16 +815,19 @@ class Cosimulation:
         cat_rows: list = []
         pan_rows: list = []
         its: list[int] = []
+        K = self.K
+        nc = 3 * K + 1  # catenary outputs before the probes
         rigid_probes = None if self.cat is not None else list(self.wire.probe_z) + [0.0] * npb
 
         def record(ti, cat_out, pan_out, k):
             t_rows.append(ti)
-            cat_rows.append(cat_out if rigid_probes is None else list(cat_out[:4]) + rigid_probes)
+            cat_rows.append(cat_out if rigid_probes is None else list(cat_out[:nc]) + rigid_probes)
             pan_rows.append(pan_out)
             its.append(k)
 
-        cat_out, F_cur, z_h, v_h = self._init
-        record(self.t0, cat_out, (F_cur, z_h, v_h), 0)
+        cat_out, pan_out = self._init
+        record(self.t0, cat_out, pan_out, 0)
+        F_cur = pan_out[0::3]
         self._J = None
         if progress is None:
             progress = sys.stderr.isatty()
@@ -770,18 +851,26 @@ class Cosimulation:
                 tn = self.t0 + n * self.dt
                 t_next = self.t0 + (n + 1) * self.dt
                 if self.iterative:
-                    c_out, p_out, k = self._implicit_step(tn, F_cur)
-                elif self.coupling == "gauss-seidel":
-                    c_out = self._cat_step(tn, F_cur)
-                    p_out = self._pan_step(tn, c_out[0], c_out[1])
+                    c_out, p_out, k = self._implicit_step(tn, F_cur[0])
+                elif K == 1:
+                    if self.coupling == "gauss-seidel":
+                        c_out = self._cat_step(tn, F_cur)
+                        p_out = self._pan_step(tn, c_out[0], c_out[1])
+                    else:  # jacobi: both from the values at t_n
+                        z_old, v_old = cat_rows[n][0], cat_rows[n][1]
+                        c_out = self._cat_step(tn, F_cur)
+                        p_out = self._pan_step(tn, z_old, v_old)
                     k = 1
-                else:  # jacobi: both from the values at t_n
-                    z_old, v_old = cat_rows[n][0], cat_rows[n][1]
+                else:  # several pantographs: the same orderings, pantograph i at contact point i
+                    w_old = cat_rows[n]
                     c_out = self._cat_step(tn, F_cur)
-                    p_out = self._pan_step(tn, z_old, v_old)
+                    w = c_out if self.coupling == "gauss-seidel" else w_old
+                    p_out = []
+                    for i in range(K):
+                        p_out += self._pan_step(tn, w[3 * i], w[3 * i + 1], i)
                     k = 1
                 record(t_next, c_out, p_out, k)
-                F_cur = p_out[0]
+                F_cur = p_out[0::3]
                 done = n + 1
                 bar.update(1)
                 if callback is not None:
@@ -800,18 +889,24 @@ class Cosimulation:
             log = self._log()
             self.close()
         m = done + 1
-        C = np.array(cat_rows[:m], dtype=float).reshape(m, 4 + 2 * npb)
-        P = np.array(pan_rows[:m], dtype=float).reshape(m, 3)
+        C = np.array(cat_rows[:m], dtype=float).reshape(m, nc + 2 * npb)
+        P = np.array(pan_rows[:m], dtype=float).reshape(m, 3 * K)
+
+        def per(A, j, stride=3):  # column j of each pantograph: (m,) for one, (m, K) for several
+            cols = A[:, j:stride * K:stride]
+            return cols[:, 0].copy() if K == 1 else cols.copy()
+
         result = CosimResult(
-            t=np.array(t_rows[:m]), x=C[:, 2].copy(), F_contact=P[:, 0].copy(), z_wire=C[:, 0].copy(),
-            v_wire=C[:, 1].copy(), z_head=P[:, 1].copy(), v_head=P[:, 2].copy(), uplift_max=C[:, 3].copy(),
-            probe_x=self.probe_x.copy(), probe_z=C[:, 4:4 + npb].copy(), probe_v=C[:, 4 + npb:].copy(),
+            t=np.array(t_rows[:m]), x=per(C, 2), F_contact=per(P, 0), z_wire=per(C, 0),
+            v_wire=per(C, 1), z_head=per(P, 1), v_head=per(P, 2), uplift_max=C[:, nc - 1].copy(),
+            probe_x=self.probe_x.copy(), probe_z=C[:, nc:nc + npb].copy(), probe_v=C[:, nc + npb:].copy(),
             iterations=np.array(its[:m], dtype=np.int32),
             dt=self.dt, n_steps=done, n_steps_planned=N, interrupted=interrupted, wall_time=wall,
             settings={"coupling": self.coupling, "iterative": self.iterative, "tol": self.tol,
                       "max_iterations": self.max_iterations, "rigid": self.rigid, "dt": self.dt,
-                      "t0": self.t0, "t_end": self.t_end},
-            log=log)
+                      "t0": self.t0, "t_end": self.t_end, "pantographs": K,
+                      "x0": list(self.x0s)},
+            log=log, n_pantographs=K)
         if error is not None:
             error.result = result
             raise error
@@ -819,9 +914,10 @@ class Cosimulation:
 
     def close(self) -> None:
         """Terminate and free the FMUs (idempotent)."""
-        for s in (self.pan, self.cat):
+        for s in list(self.pans) + [self.cat]:
             if s is not None:
                 s.close()
+        self.pans = []
         self.pan = self.cat = None
         if self._tmp is not None:
             shutil.rmtree(self._tmp, ignore_errors=True)
