@@ -442,9 +442,6 @@ def test_spacing_is_validated():
                        base_dir=SCENARIOS)
     assert "run.spacing: must be increasing" in str(ei.value)
     with pytest.raises(Exception) as ei:
-        parse_scenario(_two_pantograph_data(iterative=True), source="bad", base_dir=SCENARIOS)
-    assert "run.iterative: the iterative coupling is implemented for one pantograph" in str(ei.value)
-    with pytest.raises(Exception) as ei:
         parse_scenario(short_data(run={"x0": 30.0, "spacing": [20.0], "distance": 60.0},
                                   analysis={"x_start": 35.0, "x_end": 80.0}), source="bad", base_dir=SCENARIOS)
     assert "analysis.x_end: the last pantograph (20 m behind) stops at x = 70 m" in str(ei.value)
@@ -470,3 +467,36 @@ def test_two_pantographs_on_the_rigid_wire_are_independent(built_fmus):
     assert two.n_pantographs == 2 and one.n_pantographs == 1
     assert np.allclose(two.x[:, 1], one.x, atol=1e-12)
     assert np.max(np.abs(two.F_contact[:, 1] - one.F_contact)) < 1e-9 * np.max(one.F_contact)
+
+
+@fmu
+def test_two_pantographs_iterative_at_2MN(built_fmus, catenary2_fmu):
+    """kc = 2 MN/m, dt = 1 ms, linear hold, two pantographs 20 m apart: explicit chatters, the
+    iterative mode (one interface root per pantograph) is stable for both (measured: 69 % of the
+    samples without contact explicit, 5-6 % iterative, as the single pantograph's 4.3 %), and the leading
+    pantograph's force is the single-pantograph iterative run's until the trailing one's wave
+    front arrives (s / (c - v) = 0.515 s)."""
+    if not _has_input_hold(built_fmus):
+        pytest.skip("Pantograph.fmu has no input_hold parameter (zero-order hold only)")
+    stiff = {"pantograph": {"kc": 2e6, "input_hold": "linear"}}
+    data2 = _two_pantograph_data(tol=1e-4, max_iterations=30)
+    data2.update(stiff)
+    sc2 = parse_scenario(data2, source="two", base_dir=SCENARIOS)
+    data1 = short_data(run={"x0": 30.0, "distance": 60.0, "tol": 1e-4, "max_iterations": 30},
+                       analysis={"x_start": 35.0, "x_end": 65.0}, **stiff)
+    sc1 = parse_scenario(data1, source="one", base_dir=SCENARIOS)
+    exp2 = Cosimulation(sc2, built_fmus["Pantograph"], catenary2_fmu).run(progress=False)
+    it2 = Cosimulation(sc2.replace(run={"iterative": True}), built_fmus["Pantograph"], catenary2_fmu).run(
+        progress=False)
+    it1 = run_cosim(sc1.replace(run={"iterative": True}), built_fmus)
+    m = it2.t > 0.05
+    for i in range(2):
+        loss_exp = np.mean(exp2.F_contact[m, i] <= 0)  # explicit: chatter (kc dt = 4 x the limit)
+        F = it2.F_contact[m, i]
+        # iterative: genuine losses of contact only (the single pantograph: 4.3 % on this line)
+        assert loss_exp > 0.4 and np.all(np.isfinite(F)) and np.mean(F <= 0) < min(0.1, loss_exp / 5)
+    t_arrive = 20.0 / (math.sqrt(22e3 / 1.35) - sc2.run.speed)
+    early = it2.t < 0.6 * t_arrive
+    assert np.max(np.abs(it2.F_contact[early, 0] - it1.F_contact[early])) < 20 * sc2.run.tol
+    its = it2.iterations[1:]
+    assert its.mean() < 5.0 and its.max() <= 30

@@ -21,7 +21,7 @@ naming the field and its allowed range)::
                              #   type this far behind the leading one at x0 (multiple-pantograph
                              #   operation, EN 50367); default [] = one pantograph.  Every
                              #   pantograph must start on the line and pass the whole analysed
-                             #   section; explicit coupling only (iterative: one pantograph)
+                             #   section
 
     [catenary]
     config = ""              # catenary description TOML, relative to this file; "" = built-in reference
@@ -426,9 +426,6 @@ def parse_scenario(data: dict, source: str = "scenario", base_dir: str | Path = 
                       f"line start: raise run.x0 to at least {v[-1]:g} m or reduce the spacing")
             else:
                 run.spacing = v
-        if run.spacing and run.iterative:
-            p.add("run.iterative", "the iterative coupling is implemented for one pantograph; use the "
-                  "explicit coupling (iterative = false) with run.spacing")
     end_margin = 5.0
     if "end_margin" in rs:
         v = _num(p, "run.end_margin", rs["end_margin"], lo=0.0, unit="m")

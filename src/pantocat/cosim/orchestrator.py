@@ -62,7 +62,8 @@ A scenario with ``run.spacing`` (K > 1 pantographs of the same type, the leading
 Pantograph.fmu instance per pantograph is initialized against the static wire height at
 its own start position.  Each step the catenary takes all K forces, then every pantograph
 steps with the wire state at its contact point: the fresh one (Gauss–Seidel) or the one of
-``t_n`` (Jacobi).  The iterative mode is implemented for one pantograph.
+``t_n`` (Jacobi).  The iterative mode solves one interface root per pantograph, all
+trial forces applied in each evaluation (:meth:`Cosimulation._implicit_step`).
 :class:`CosimResult` then holds (n, K) arrays for the per-pantograph series, and
 :meth:`CosimResult.pantograph` gives the run as one pantograph sees it.
 
@@ -489,8 +490,80 @@ class CosimResult:
 
 
 # ----------------------------------------------------------------------------- orchestrator
+class _InterfaceRoot:
+    """Root of one pantograph's interface residual ``r(F) = G(F) - F`` within a step.
+
+    The safeguarded quasi-Newton / secant / Illinois iteration of
+    :meth:`Cosimulation._implicit_step`: feed each evaluation (trial ``F``, its
+    ``G(F)`` and ``r``) to :meth:`next_trial`, test :meth:`converged` first.
+    """
+
+    def __init__(self, F0: float, J_prev: float | None, tol: float):
+        self.F = F0  # the current trial
+        self.J_prev = J_prev
+        self.tol = tol
+        self.lo, self.r_lo, self.hi, self.r_hi = 0.0, None, math.inf, None
+        self.hist: list[tuple[float, float]] = []  # (F, r)
+        self.side = 0
+
+    def converged(self, r: float) -> bool:
+        return abs(r) < self.tol or (self.hi - self.lo) < self.tol
+
+    def jacobian(self, r: float) -> float | None:
+        """dr/dF from the last two trials (for the next step's first correction)."""
+        J = self.J_prev
+        if self.hist:
+            F1, r1 = self.hist[-1]
+            if self.F != F1:
+                Jn = (r - r1) / (self.F - F1)
+                if math.isfinite(Jn) and Jn < 0:
+                    J = Jn
+        return J
+
+    def next_trial(self, G: float, r: float) -> float:
+        Fk = self.F
+        self.hist.append((Fk, r))
+        hist = self.hist
+        new_side = 0
+        if r > 0:
+            if Fk >= self.lo:
+                new_side = -1
+                self.lo, self.r_lo = Fk, r
+        else:
+            if Fk <= self.hi:
+                new_side = 1
+                self.hi, self.r_hi = Fk, r
+        # Illinois: halve the stale end's residual when the same end moves twice
+        if self.side == new_side:
+            if new_side == -1 and self.r_hi is not None:
+                self.r_hi *= 0.5
+            elif new_side == 1 and self.r_lo is not None:
+                self.r_lo *= 0.5
+        self.side = new_side
+        lo, hi, r_lo, r_hi = self.lo, self.hi, self.r_lo, self.r_hi
+        trial = None
+        if len(hist) == 1 and self.J_prev is not None:
+            trial = Fk - r / self.J_prev
+        elif len(hist) >= 2:
+            (F1, r1), (F2, r2) = hist[-2], hist[-1]
+            if F2 != F1 and r2 != r1:
+                trial = F2 - r2 * (F2 - F1) / (r2 - r1)
+        if trial is None or not math.isfinite(trial) or not (lo < trial < hi):
+            if math.isinf(hi) or r_lo is None:
+                trial = G  # fixed point: lies beyond the root, closes the bracket
+            elif r_hi is not None and r_lo is not None and r_lo != r_hi:
+                trial = lo - r_lo * (hi - lo) / (r_hi - r_lo)  # regula falsi (Illinois)
+            if not (lo < trial < hi):
+                trial = 0.5 * (lo + hi)
+        self.F = trial
+        return trial
+
+
 class Cosimulation:
     """Pantograph.fmu + Catenary.fmu (or a rigid wire) at a fixed step.
+
+    With ``scenario.run.spacing`` (several pantographs) one Pantograph.fmu instance runs per
+    pantograph against a Catenary.fmu with as many contact points (module docstring).
 
     Parameters
     ----------
@@ -521,8 +594,6 @@ class Cosimulation:
         self.rigid = bool(sc.catenary.rigid)
         self.x0s = list(getattr(sc.run, "x0s", [sc.run.x0]))
         self.K = len(self.x0s)  # pantographs (leading first)
-        if self.iterative and self.K > 1:
-            raise CosimError("run.iterative is implemented for one pantograph (run.spacing gives several)")
         if self.iterative and self.coupling != "gauss-seidel":
             raise CosimError("run.iterative requires coupling = 'gauss-seidel' (the implicit step "
                              "uses the Gauss–Seidel ordering)")
@@ -714,75 +785,44 @@ class Cosimulation:
             except Exception:  # noqa: BLE001
                 pass
 
-    def _implicit_step(self, t: float, F_prev: float):
+    def _implicit_step(self, t: float, F_prev):
         """One iterative (implicit) step; returns (cat outputs, pan outputs, evaluations).
 
-        Root of the interface residual ``r(F) = G(F) - F`` (module docstring).
-        ``G`` is non-increasing in ``F`` (more force lifts the wire, less
-        penetration), so ``r`` is strictly decreasing with a unique root, and
-        every evaluation tightens a bracket ``[lo, hi]`` (``r(lo) >= 0 >=
-        r(hi)``; ``lo = 0`` always holds since ``G >= 0``).  Trial forces:
-        quasi-Newton with the previous step's interface Jacobian, then secant
-        through the last two trials; any trial outside the bracket is replaced
-        by the fixed-point value ``G(F)`` (which lies on the other side of the
-        root) or, once bracketed, by regula falsi with the Illinois rule, and
-        bisection when that stalls.
+        Root of the interface residual ``r(F) = G(F) - F`` (module docstring), one
+        :class:`_InterfaceRoot` per pantograph.  ``G`` is non-increasing in ``F`` (more
+        force lifts the wire, less penetration), so ``r`` is strictly decreasing with a
+        unique root, and every evaluation tightens a bracket ``[lo, hi]`` (``r(lo) >= 0
+        >= r(hi)``; ``lo = 0`` always holds since ``G >= 0``).  Trial forces:
+        quasi-Newton with the previous step's interface Jacobian, then secant through
+        the last two trials; any trial outside the bracket is replaced by the
+        fixed-point value ``G(F)`` (which lies on the other side of the root) or, once
+        bracketed, by regula falsi with the Illinois rule, and bisection when that
+        stalls.  With several pantographs every evaluation steps the catenary with all
+        trial forces and each root is updated with its own residual: the pantographs
+        interact within one step only through the implicit solve's exponentially small
+        tails over their distance (``run.spacing``), so each residual depends on its own
+        force alone (tested against the explicit run).
         """
+        K = self.K
         states = self._states()
         try:
-            Fk = F_prev
-            lo, r_lo, hi, r_hi = 0.0, None, math.inf, None
-            hist = []  # (F, r)
-            side = 0
-            r = math.nan
+            roots = [_InterfaceRoot(F, J, self.tol) for F, J in zip(F_prev, self._J)]
+            Fk = list(F_prev)
+            r = [math.nan] * K
             for k in range(self.max_iterations):
                 if k:
                     self._restore(states)
-                cat_out = self._cat_step(t, (Fk,))
-                pan_out = self._pan_step(t, cat_out[0], cat_out[1])
-                G = pan_out[0]
-                r = G - Fk
-                if abs(r) < self.tol or (hi - lo) < self.tol:
-                    if len(hist) >= 1:
-                        F1, r1 = hist[-1]
-                        if Fk != F1:
-                            J = (r - r1) / (Fk - F1)
-                            if math.isfinite(J) and J < 0:
-                                self._J = J
+                cat_out = self._cat_step(t, Fk)
+                pan_out = []
+                for i in range(K):
+                    pan_out += self._pan_step(t, cat_out[3 * i], cat_out[3 * i + 1], i)
+                r = [G - F for G, F in zip(pan_out[0::3], Fk)]
+                if all(root.converged(ri) for root, ri in zip(roots, r)):
+                    self._J = [root.jacobian(ri) for root, ri in zip(roots, r)]
                     return cat_out, pan_out, k + 1
-                hist.append((Fk, r))
-                new_side = 0
-                if r > 0:
-                    if Fk >= lo:
-                        new_side = -1
-                        lo, r_lo = Fk, r
-                else:
-                    if Fk <= hi:
-                        new_side = 1
-                        hi, r_hi = Fk, r
-                # Illinois: halve the stale end's residual when the same end moves twice
-                if side == new_side:
-                    if new_side == -1 and r_hi is not None:
-                        r_hi *= 0.5
-                    elif new_side == 1 and r_lo is not None:
-                        r_lo *= 0.5
-                side = new_side
-                trial = None
-                if len(hist) == 1 and self._J is not None:
-                    trial = Fk - r / self._J
-                elif len(hist) >= 2:
-                    (F1, r1), (F2, r2) = hist[-2], hist[-1]
-                    if F2 != F1 and r2 != r1:
-                        trial = F2 - r2 * (F2 - F1) / (r2 - r1)
-                if trial is None or not math.isfinite(trial) or not (lo < trial < hi):
-                    if math.isinf(hi) or r_lo is None:
-                        trial = G  # fixed point: lies beyond the root, closes the bracket
-                    elif r_hi is not None and r_lo is not None and r_lo != r_hi:
-                        trial = lo - r_lo * (hi - lo) / (r_hi - r_lo)  # regula falsi (Illinois)
-                    if not (lo < trial < hi):
-                        trial = 0.5 * (lo + hi)
-                Fk = trial
-            raise CosimError(f"iterative coupling did not converge at t = {t:.6g} s: |dF| = {abs(r):.3g} N "
+                Fk = [root.next_trial(Gi, ri) for root, Gi, ri in zip(roots, pan_out[0::3], r)]
+            worst = max(abs(ri) for ri in r)
+            raise CosimError(f"iterative coupling did not converge at t = {t:.6g} s: |dF| = {worst:.3g} N "
                              f"> tol = {self.tol:g} N after {self.max_iterations} evaluations "
                              "(raise run.max_iterations or tol, or reduce dt)", log=self._log()[-10:])
         finally:
@@ -828,7 +868,7 @@ class Cosimulation:
         cat_out, pan_out = self._init
         record(self.t0, cat_out, pan_out, 0)
         F_cur = pan_out[0::3]
-        self._J = None
+        self._J = [None] * K  # interface Jacobian of the last converged step, per pantograph
         if progress is None:
             progress = sys.stderr.isatty()
         old_handler = None
@@ -851,7 +891,7 @@ class Cosimulation:
                 tn = self.t0 + n * self.dt
                 t_next = self.t0 + (n + 1) * self.dt
                 if self.iterative:
-                    c_out, p_out, k = self._implicit_step(tn, F_cur[0])
+                    c_out, p_out, k = self._implicit_step(tn, F_cur)
                 elif K == 1:
                     if self.coupling == "gauss-seidel":
                         c_out = self._cat_step(tn, F_cur)

@@ -189,10 +189,10 @@ def _wire_point(model, x, wire):
 
 
 def fe_step_run(model, loads, stations, F0, tau, t_end, dt, scheme="newmark", alpha=-0.1):
-    """Velocities at ``stations`` [(x, wire)] after the ramped force steps ``loads`` [(x, wire, sign)].
+    """Velocities at ``stations`` [(x, wire)] after the ramped force steps ``loads`` [(x, wire, scale)].
 
-    Each load is ``sign * ramp_step(t, F0, tau)`` (thesis: a dropped mass).  Returns (t, V) with
-    V of shape (n_steps + 1, n_stations).
+    Each load is ``scale * ramp_step(t, F0, tau)`` (thesis: a dropped mass), upward on wire
+    ``wire`` (0 contact, 1 messenger).  Returns (t, V) with V of shape (n_steps + 1, n_stations).
     """
     sim = model.dynamics(dt, scheme=scheme, alpha=alpha)
     pts = [_wire_point(model, x, w) for x, w, _ in loads]
@@ -202,9 +202,9 @@ def fe_step_run(model, loads, stations, F0, tau, t_end, dt, scheme="newmark", al
     for k in range(1, n + 1):
         F = float(reflection.ramp_step(k * dt, F0, tau))
         idx, val = [], []
-        for (pi, pw), (_, _, sign) in zip(pts, loads):
+        for (pi, pw), (_, _, scale) in zip(pts, loads):
             idx += pi
-            val += [sign * F * w for w in pw]
+            val += [scale * F * w for w in pw]
         sim.integ.step(idx, val)
         v = sim.integ.v
         V[k] = [sum(w * v[i] for i, w in zip(oi, ow)) for oi, ow in obs]
@@ -310,8 +310,9 @@ def mast_study(segment_length=4.5, measure_at=2.25, input_velocity=0.6, ramp=5e-
     # Fig 4.21: no dropper; a step on the messenger at L from the bracket, one on the contact wire at
     # L from the steady arm (reference supports); the wave measured half-way
     free = _mast_line(span, L, dropper=False, **common, **sa_ref, element_length=element_length)
-    F1 = {"MW": 2.0 * V0 * Zm, "CW": 2.0 * V0 * Zc}  # a step V0 on a single wire
-    _, fe_free = fe_step_run(free, [(span + L, 1, F1["MW"] / F1["MW"]), (span + L, 0, F1["CW"] / F1["MW"])],
+    F1 = {"MW": 2.0 * V0 * Zm, "CW": 2.0 * V0 * Zc}  # a step V0 on a single wire: F = 2 Z V0
+    # both drops in one run: without a dropper near them the wires are independent in the window
+    _, fe_free = fe_step_run(free, [(span + L, 1, 1.0), (span + L, 0, F1["CW"] / F1["MW"])],
                              [(span + xp, 1), (span + xp, 0)], F1["MW"], ramp, t_end, dt_fine)
     refl = {"t [s]": t1}
     reflected = {}
