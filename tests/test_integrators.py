@@ -231,3 +231,30 @@ def test_a_non_finite_value_anywhere_is_caught_in_its_step(bad):
             integ.step([int(dof)], [1.0])
         with pytest.raises(SolverError, match="non-finite state"):
             integ.step([int(dof)], [bad])
+
+
+def test_algorithmic_damping_and_period_error_hilber_hughes_taylor():
+    """Thesis Fig 3.11 (HHT 1977): average acceleration does not damp and lengthens the period
+    by Omega^2/12; Newmark with gamma > 1/2 damps with slope xi/Omega = (gamma - 1/2)/2 at the
+    origin (first-order dissipation, too strong for the low modes); HHT-alpha has zero slope
+    there and still damps at dt/T ~ 1."""
+    W = 0.1
+    xi, per = Scheme.newmark().algorithmic_damping(W)
+    assert abs(xi) < 1e-12 and per == pytest.approx(W * W / 12, rel=1e-2)
+    small = 2 * np.pi * 1e-3
+    for g in (0.6, 0.9):
+        xi_n = Scheme.newmark(0.25 * (g + 0.5) ** 2, g).algorithmic_damping(small)[0]
+        assert xi_n / small == pytest.approx((g - 0.5) / 2, rel=1e-3)
+    for a in (-0.05, -0.1, -0.3):
+        sc = Scheme.hht(a)
+        assert sc.algorithmic_damping(small)[0] / small < 1e-5
+        assert sc.algorithmic_damping(2 * np.pi)[0] > 0.01
+    # the HHT recursion that damps, measured on the stepper: the free decay of one mode over
+    # 200 steps is |lambda|^200 = exp(-200 xi Omega_bar)
+    sc = Scheme.hht(-0.3)
+    Wd = 0.8
+    xi, per = sc.algorithmic_damping(Wd)
+    A = sc.amplification_matrix(Wd)
+    x = np.linalg.matrix_power(A, 200) @ np.array([1.0, 0.0, -Wd * Wd])
+    lam = np.max(np.abs(np.linalg.eigvals(A)))
+    assert np.linalg.norm(x) < 5 * lam**200 and lam == pytest.approx(np.exp(-xi * Wd / (1 + per)), rel=1e-12)

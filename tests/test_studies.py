@@ -235,3 +235,27 @@ def test_mast_study_fe_matches_string_network_and_thesis_levels():
     assert s["excitation"]["step_force_N"] == pytest.approx(2 * 0.6 * (172.337 + 131.453), rel=1e-4)
     with pytest.raises(ValidationError, match="measure_at: must lie inside the boundary segment"):
         parse_study({"study": "mast", "segment_length": 4.5, "measure_at": 5.0})
+
+
+def test_integrator_study_reproduces_the_thesis_findings():
+    """§3.3 (Figs 3.8-3.14): at dt = 1 ms the FE beam follows the modal solution in the 0-30 Hz
+    band (a few % error), at 3 ms it does not; at 3 ms the discrete model's group velocity falls
+    with frequency (the 'inverse behaviour' the thesis saw) while the beam's rises; HHT-alpha
+    damps the spurious high-frequency ringing of Newmark."""
+    from pantocat.studies.chapter3 import integrator_study
+
+    r = integrator_study(t_end=0.6, alphas=(-1.0 / 3.0, -0.1))
+    e = r.summary["step_response_errors"]
+    key = "a_rel_rms_error_lowpass_30Hz"
+    assert e["Newmark dt=0.001 s"][key] < 0.1 and e["HHT alpha=-0.1 dt=0.001 s"][key] < 0.12
+    assert e["Newmark dt=0.003 s"][key] > 0.3
+    assert e["HHT alpha=-0.3333 dt=0.003 s"]["a_rel_rms_error_raw"] < 0.8 * e["Newmark dt=0.003 s"]["a_rel_rms_error_raw"]
+    d = r.summary["discrete_group_velocity_m_per_s"]
+    exact = np.array(d["group velocity exact eq. 3.69 [m/s]"])
+    coarse = np.array(d["group velocity mesh h=0.5 m + Newmark dt=0.003 s [m/s]"])
+    fine = np.array(d["group velocity mesh h=0.5 m + Newmark dt=0.001 s [m/s]"])
+    assert np.all(np.diff(exact) > 0) and np.all(np.diff(fine) > 0) and np.all(np.diff(coarse) < 0)
+    rho = r.summary["spectral"]["HHT alpha = -0.3"]["rho_infinity"]
+    assert rho == pytest.approx(0.7 / 1.3, rel=1e-9)
+    with pytest.raises(ValidationError, match=r"alphas\[0\]: must lie in \[-1/3, 0\]"):
+        parse_study({"study": "integrators", "alphas": [0.2]})

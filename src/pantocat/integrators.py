@@ -130,6 +130,24 @@ class Scheme:
         """Spectral radius rho of the amplification matrix, eq. (3.65)."""
         return float(np.max(np.abs(np.linalg.eigvals(self.amplification_matrix(omega_dt, xi)))))
 
+    def algorithmic_damping(self, omega_dt: float) -> tuple[float, float]:
+        """Algorithmic damping ratio and relative period error of the scheme on the undamped SDOF.
+
+        The principal (complex) eigenvalue pair of the amplification matrix is written
+        ``lambda = exp(Omega_bar (-xi_bar +/- i))`` (Hilber, Hughes & Taylor 1977), so
+        ``xi_bar = -ln|lambda| / arg(lambda)`` and ``Omega_bar = arg(lambda)``; returned as
+        ``(xi_bar, T_bar/T - 1)`` with ``T_bar / T = Omega / Omega_bar`` (thesis Fig. 3.11).
+        Where the principal roots are real (no oscillation left, very large ``Omega``) both
+        are NaN.
+        """
+        lam = np.linalg.eigvals(self.amplification_matrix(omega_dt))
+        lam = lam[np.abs(lam.imag) > 1e-14 * np.abs(lam)]
+        if lam.size == 0:
+            return math.nan, math.nan
+        principal = lam[np.argmax(np.abs(lam))]
+        arg = abs(float(np.angle(principal)))
+        return -math.log(abs(principal)) / arg, omega_dt / arg - 1.0
+
     @property
     def rho_infinity(self) -> float:
         """Spectral radius for omega dt -> infinity: (1 + alpha)/(1 - alpha) for HHT."""

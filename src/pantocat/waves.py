@@ -163,18 +163,29 @@ def modal_acceleration(x_force, x_meas, t, L, T, mu, EI, P, n_modes=650):
 
     ``t`` array-like [s]; returns an array of the same shape [m/s^2].
     """
+    return _modal_step_response(x_force, x_meas, t, L, T, mu, EI, P, n_modes, derivative=2)
+
+
+def modal_velocity(x_force, x_meas, t, L, T, mu, EI, P, n_modes=650):
+    """Velocity at x_meas for the step load of :func:`modal_acceleration` (the time integral of
+    eq. (3.32)): y_t = sum_j A_j omega_j sin(k_j x_force) sin(k_j x_meas) sin(omega_j t)."""
+    return _modal_step_response(x_force, x_meas, t, L, T, mu, EI, P, n_modes, derivative=1)
+
+
+def _modal_step_response(x_force, x_meas, t, L, T, mu, EI, P, n_modes, derivative):
     t = np.asarray(t, dtype=float)
     j = np.arange(1, int(n_modes) + 1)
     k = j * np.pi / L
     w = omega_of_k(k, T, mu, EI)
     A = (2.0 * P / L) / (EI * k**4 + T * k**2)
-    amp = A * w * w * np.sin(k * x_force) * np.sin(k * x_meas)
+    amp = A * w**derivative * np.sin(k * x_force) * np.sin(k * x_meas)
+    time_fn = np.cos if derivative == 2 else np.sin
     out = np.zeros(t.size)
     tf = t.ravel()
     # chunk over time to bound memory (n_modes x chunk)
     chunk = max(1, 2_000_000 // max(1, len(j)))
     for s in range(0, tf.size, chunk):
-        out[s : s + chunk] = np.cos(np.outer(tf[s : s + chunk], w)) @ amp
+        out[s : s + chunk] = time_fn(np.outer(tf[s : s + chunk], w)) @ amp
     return out.reshape(t.shape)
 
 

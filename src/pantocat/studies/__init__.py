@@ -127,6 +127,16 @@ STUDIES: dict[str, tuple[str, dict, str]] = {
         "f_max": _f(200.0, 1.0, 2000.0, unit="Hz"),
         "element_length": _f(0.25, 0.0, 2.0, lo_open=True, unit="m"),
     }, "dispersion: phase/group speed vs f, string-model error, FE tone-burst speeds (section 3.4, Fig 3.2, Table 3.2)"),
+    "integrators": ("chapter3.integrator_study", {
+        "dts": _fl([3e-3, 1e-3], unit="s", max_len=4),
+        "alphas": ("floatlist", [-1.0 / 3.0, -0.2, -0.1, -0.05], (-1.0 / 3.0, False, 1, 6), ""),
+        "compare_alpha": _f(-1.0 / 3.0, -1.0 / 3.0, 0.0),
+        "n_elements": _i(800, 50, 8000),
+        "t_end": _f(1.0, 0.35, 5.0, unit="s"),
+        "n_modes": _i(650, 10, 5000),
+        "lowpass_hz": _f(30.0, 1.0, 200.0, unit="Hz"),
+        "dispersion_freqs": _fl([10.0, 20.0, 40.0, 60.0, 80.0], unit="Hz", max_len=10),
+    }, "Newmark vs HHT-alpha: spectral radius, damping ratio, Table 3.1 beam vs modal solution (Figs 3.4, 3.8-3.14)"),
     "reflection": ("chapter4.reflection_study", {
         "masses": _fl([0.195, 1.0], unit="kg", max_len=6),
         "f_max": _f(120.0, 1.0, 2000.0, unit="Hz"),
@@ -279,6 +289,13 @@ def parse_study(data: dict, source: str = "study") -> tuple[str, dict, str]:
         pw = kwargs.get("peak_window", schema["peak_window"][1])
         if not pw[0] < pw[1]:
             p.add("peak_window", f"must be [low, high] with low < high (N/m), got {pw!r}")
+    if name == "integrators":
+        for i, a in enumerate(kwargs.get("alphas", [])):
+            if not -1.0 / 3.0 - 1e-12 <= a <= 0.0:
+                p.add(f"alphas[{i}]", f"must lie in [-1/3, 0] (HHT, eq. 3.68), got {a:g}")
+        for i, d in enumerate(kwargs.get("dts", [])):
+            if not 0.0 < d <= 0.01:
+                p.add(f"dts[{i}]", f"must be in (0, 0.01] s, got {d:g}")
     if name == "mast":
         L = kwargs.get("segment_length", schema["segment_length"][1])
         xm = kwargs.get("measure_at", schema["measure_at"][1])

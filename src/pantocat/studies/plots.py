@@ -14,7 +14,7 @@ import numpy as np
 from .chapter2 import DROPPER_SPACING
 
 __all__ = ["plot_frf", "plot_geometric_force", "plot_routes", "plot_kc_sweep", "plot_head_mass", "plot_wave_speeds",
-           "plot_reflection", "plot_mast", "PLOTTERS"]
+           "plot_reflection", "plot_mast", "plot_integrators", "PLOTTERS"]
 
 
 def _plt():
@@ -396,6 +396,65 @@ def plot_reflection(result, out_dir) -> list[str]:
     return [_save(fig, Path(out_dir) / "reflection.png")]
 
 
+def plot_integrators(result, out_dir) -> list[str]:
+    """Spectral radius and damping ratio vs dt/T (Figs 3.10-3.11); Table 3.1 beam step response,
+    modal vs FE (Figs 3.4, 3.8-3.9, 3.12-3.14); discrete group velocity (the 3 ms 'inverse behaviour')."""
+    plt = _plt()
+    sp, md, s = result.tables["spectral"], result.tables["modal"], result.summary
+    dts, alphas, ca = result.data["dts"], result.data["alphas"], result.data["compare_alpha"]
+    fig, axes = plt.subplots(2, 3, figsize=(17, 9))
+    names = [k[4:] for k in sp if k.startswith("rho ")]
+    for i, name in enumerate(names):
+        axes[0, 0].semilogx(sp["dt/T"], sp[f"rho {name}"], color=f"C{i}", label=name)
+        axes[0, 1].semilogx(sp["dt/T"], sp[f"xi {name}"], color=f"C{i}", label=name)
+    axes[0, 0].set_ylabel("spectral radius ρ [-]")
+    axes[0, 0].set_title("spectral radius of one step (Fig 3.10; HHT 1977 Fig 1)")
+    axes[0, 1].set_ylabel("algorithmic damping ratio ξ̄ [-]")
+    axes[0, 1].set_title("algorithmic damping ratio (Fig 3.11; HHT 1977 Fig 2)")
+    axes[0, 1].set_ylim(0, 0.35)
+    for ax in axes[0, :2]:
+        ax.set_xlabel("dt / T")
+        ax.grid(alpha=0.3, which="both")
+        ax.legend(fontsize=7)
+    t_m, a_m = md["t [s]"], md["a modal [m/s2]"]
+    for ax, dt in zip((axes[0, 2], axes[1, 0]), sorted(dts, reverse=True)[:2]):
+        tab = result.tables[f"fe_dt_{dt:g}"]
+        ax.plot(t_m, a_m, color="0.6", lw=0.8, label=f"mode superposition (eq. 3.32, {s['beam']['modes']} modes)")
+        ax.plot(tab["t [s]"], tab[f"a Newmark dt={dt:g} s [m/s2]"], "C0", lw=0.9, label="FE, Newmark (average acceleration)")
+        ax.plot(tab["t [s]"], tab[f"a HHT alpha={ca:.4g} dt={dt:g} s [m/s2]"], "C3", lw=0.9, label=f"FE, HHT α = {ca:.3g}")
+        ax.set_xlim(0.2, 0.7)
+        ax.set_title(f"acceleration at {s['beam']['x_meas_m']:g} m, step load {s['beam']['P_N']:g} N at "
+                     f"{s['beam']['x_force_m']:g} m, dt = {1e3 * dt:g} ms (Figs 3.8-3.9, 3.12-3.13)", fontsize=9)
+    ax = axes[1, 1]
+    dt = min(dts)
+    tab = result.tables[f"fe_dt_{dt:g}"]
+    ax.plot(t_m, a_m, color="0.6", lw=0.8, label="mode superposition")
+    for i, al in enumerate(alphas):
+        ax.plot(tab["t [s]"], tab[f"a HHT alpha={al:.4g} dt={dt:g} s [m/s2]"], color=f"C{i + 1}", lw=0.9,
+                label=f"FE, HHT α = {al:.3g}")
+    ax.set_xlim(0.28, 0.5)
+    ax.set_title(f"HHT-α at dt = {1e3 * dt:g} ms for four α (Fig 3.14)", fontsize=9)
+    for ax in (axes[0, 2], axes[1, 0], axes[1, 1]):
+        ax.set_xlabel("time after the step t [s]")
+        ax.set_ylabel("acceleration [m/s²]")
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=7)
+    ax = axes[1, 2]
+    dg = result.tables["discrete_group_velocity"]
+    f = dg["f [Hz]"]
+    for i, key in enumerate(k for k in dg if k != "f [Hz]"):
+        ax.plot(f, dg[key], "k-" if "exact" in key else "o-", color=None if "exact" in key else f"C{i}",
+                label=key.replace(" [m/s]", "").replace("group velocity ", ""))
+    ax.set_xlabel("frequency f [Hz]")
+    ax.set_ylabel("group velocity [m/s]")
+    ax.set_title("discrete model: at dt = 3 ms high frequencies travel slower\n"
+                 "(the thesis's 'inverse behaviour'), at 1 ms faster, as in the beam", fontsize=9)
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=7)
+    fig.tight_layout()
+    return [_save(fig, Path(out_dir) / "integrators.png")]
+
+
 def plot_mast(result, out_dir) -> list[str]:
     """The messenger wave trapped at the mast (Figs 4.14, 4.20) and the support reflections (Fig 4.21)."""
     plt = _plt()
@@ -442,6 +501,7 @@ def plot_mast(result, out_dir) -> list[str]:
 
 
 PLOTTERS = {
+    "integrators": plot_integrators,
     "mast": plot_mast,
     "reflection": plot_reflection,
     "wave_speeds": plot_wave_speeds,
