@@ -150,3 +150,27 @@ def test_step_response_of_a_delay_is_the_delayed_ramp():
     c, x = 120.0, 6.0
     t, v = reflection.step_response(lambda w: np.exp(-1j * w * x / c), 2.0, 5e-3, 0.2)
     assert np.max(np.abs(v - reflection.ramp_step(t - x / c, 2.0, 5e-3))) < 1e-6
+
+
+def test_damped_step_response_of_a_soft_heavy_support_matches_its_ode():
+    """A wave step V0 reaching a node held by a soft spring k with a heavy mass m (the §4.3.1
+    steady arm): the node obeys m u'' + 2 Z u' + k u = 2 Z v_i(t).  It settles over 2 Z / k
+    (34 s for 10 N/m), far beyond the FFT window: the damped transform (decay) gets it right,
+    the plain one drifts."""
+    from scipy.integrate import solve_ivp
+
+    T, mu, m, k, x_src, V0, tau = 22e3, 1.35, 9.795, 10.0, 15.0, 0.6, 5e-3
+    Z, c = np.sqrt(T * mu), np.sqrt(T / mu)
+    net = reflection.StringNetwork()
+    net.add_wire("c", T, mu, [0.0, x_src])
+    net.add_ground("c", 0.0, k)
+    net.add_mass("c", 0.0, m)
+    H = lambda w: net.velocity(w, [("c", x_src, 1.0)], "c", 0.0)  # noqa: E731
+    t, v = reflection.step_response(H, 2 * Z * V0, tau, 0.3, decay=3.0)
+    t0 = x_src / c
+    vi = lambda s: V0 * reflection.ramp_step(s - t0, 1.0, tau)  # noqa: E731
+    sol = solve_ivp(lambda s, y: [y[1], (2 * Z * vi(s) - 2 * Z * y[1] - k * y[0]) / m], (0, t[-1]), [0.0, 0.0],
+                    t_eval=t, rtol=1e-10, atol=1e-12, max_step=1e-4)
+    assert np.max(np.abs(v - sol.y[1])) < 1e-4 * V0
+    _, v_plain = reflection.step_response(H, 2 * Z * V0, tau, 0.3)
+    assert np.max(np.abs(v_plain - sol.y[1])) > 1e-3 * V0  # wrap-around of the slow settling

@@ -259,3 +259,29 @@ def test_integrator_study_reproduces_the_thesis_findings():
     assert rho == pytest.approx(0.7 / 1.3, rel=1e-9)
     with pytest.raises(ValidationError, match=r"alphas\[0\]: must lie in \[-1/3, 0\]"):
         parse_study({"study": "integrators", "alphas": [0.2]})
+
+
+def test_dropper_wave_study_fe_matches_exact_strings_and_the_0Hz_coefficients():
+    """§4.2-4.3 mass drops: the thesis's dropped masses (Table 4.3: 21.1 / 16.1 / 37.2 kg for
+    0.6 m/s); the FE line with string-like wires follows the exact string network within 1 % of
+    V0 for a drop near a dropper (one wire, both wires) and at a heavy steady arm; the plateau
+    after the reflection is T(0) V0 = a V0 (CW) and (1 - a) V0 (MW), eqs. (4.86)-(4.87), with
+    continuity (4.81)."""
+    from pantocat.studies.chapter4 import dropper_wave_study
+
+    r = dropper_wave_study(dts=(1e-3, 1e-4), dropper_masses=(0.195,), t_end=0.2)
+    s = r.summary
+    a = 0.5673
+    assert s["fem_a"]["CW"]["drop_mass_kg"] == pytest.approx(21.1, abs=0.05)
+    assert s["fem_a"]["MW"]["drop_mass_kg"] == pytest.approx(16.1, abs=0.05)
+    assert s["fem_b"]["drop_mass_kg"] == pytest.approx(37.2, abs=0.05)
+    for inc, level in (("CW", a), ("MW", 1 - a)):
+        f = s["fem_a"][inc]
+        assert f["FE_strings_vs_exact_rms_over_V0"] < 0.01
+        assert f["level_after_reflection_over_V0"] == pytest.approx(level, abs=2e-3)
+        assert f["continuity_4_81_i_plus_r_minus_t_over_V0"] < 1e-9
+    assert s["fem_b"]["FE_strings_vs_exact_rms_over_V0"] < 0.01
+    assert s["fem_b"]["level_before_the_echoes_over_V0"] == pytest.approx(1.0, abs=0.01)
+    sa = s["steady_arm"]
+    assert sa["FE_strings_vs_exact_rms_over_V0"] < 0.01
+    assert sa["min_velocity_after_reflection_over_V0"] < 0.35  # the 9.8 kg arm reflects the front strongly

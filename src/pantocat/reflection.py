@@ -214,10 +214,12 @@ class StringNetwork:
     def displacement(self, omega, forces) -> np.ndarray:
         """Nodal displacement amplitudes (n_omega x n_nodes) for point forces ``[(wire, x, F(omega))]``.
 
-        ``omega`` > 0 (use a small positive value for the 0 Hz limit).
+        ``omega`` > 0 (use a small positive value for the 0 Hz limit); complex values
+        ``omega - i sigma`` evaluate the transfer at a damped frequency (:func:`step_response`).
         """
-        w = np.atleast_1d(np.asarray(omega, dtype=float))
-        if np.any(w <= 0):
+        w = np.atleast_1d(np.asarray(omega))
+        w = w.astype(complex if np.iscomplexobj(w) else float)
+        if np.any(w.real <= 0):
             raise ValueError("omega must be > 0 (take a small positive value for the 0 Hz limit)")
         index, n = self._index()
         A = np.zeros((w.size, n, n), dtype=complex)
@@ -257,7 +259,7 @@ class StringNetwork:
         """Velocity amplitude at the node (``wire``, ``x``) for the point ``forces``."""
         index, _ = self._index()
         i = self._node(index, wire, x)
-        w = np.atleast_1d(np.asarray(omega, dtype=float))
+        w = np.atleast_1d(np.asarray(omega))
         return 1j * w * self.displacement(w, forces)[:, i]
 
 
@@ -268,13 +270,19 @@ def ramp_step(t, F0: float, tau: float):
     return np.where(t <= 0, 0.0, np.where(t >= tau, F0, 0.5 * F0 * (1.0 - np.cos(np.pi * np.clip(t, 0, tau) / tau))))
 
 
-def step_response(H, F0: float, tau: float, t_end: float, dt: float = 1e-5, window: float = 4.0):
+def step_response(H, F0: float, tau: float, t_end: float, dt: float = 1e-5, window: float = 4.0,
+                  decay: float = 0.0):
     """Time response to :func:`ramp_step` of a frequency-domain transfer ``H(omega)`` (per unit force).
 
     The ramp's derivative (a half-sine pulse with integral ``F0``) is transformed (FFT over
-    ``window`` s, long enough for the response to die out), multiplied by ``H`` and brought
-    back; integrating in time gives the response to the step.  Returns (t, response) on
-    ``[0, t_end]`` with step ``dt``.
+    ``window`` s), multiplied by ``H`` and brought back; integrating in time gives the
+    response to the step.  The FFT wraps what is left of the response after ``window`` s
+    onto its start.  ``decay`` sigma > 0 suppresses that by ``exp(-sigma window)``: the
+    pulse is damped by ``exp(-sigma t)``, ``H`` is evaluated at ``omega - i sigma`` (the
+    transform of the damped response), and the result is undamped again.  This is needed
+    for slowly settling systems, e.g. a soft spring to ground with time constant 2 Z / k of
+    many seconds.  ``H`` must then accept complex frequencies (:class:`StringNetwork` does).
+    Returns (t, response) on ``[0, t_end]`` with step ``dt``.
     """
     from scipy.integrate import cumulative_trapezoid
 
@@ -284,7 +292,11 @@ def step_response(H, F0: float, tau: float, t_end: float, dt: float = 1e-5, wind
     pulse *= F0 / (dt * pulse.sum())  # its discrete integral (trapezoid rule, zero ends) is F0 exactly
     w = 2.0 * np.pi * np.fft.rfftfreq(n, dt)
     w[0] = 1e-6 * w[1]  # 0 Hz limit
-    y = np.fft.irfft(np.asarray(H(w)) * np.fft.rfft(pulse), n)
+    if decay:
+        damp = np.exp(-decay * t)
+        y = np.fft.irfft(np.asarray(H(w - 1j * decay)) * np.fft.rfft(pulse * damp), n) / damp
+    else:
+        y = np.fft.irfft(np.asarray(H(w)) * np.fft.rfft(pulse), n)
     v = cumulative_trapezoid(y, dx=dt, initial=0.0)
     keep = t <= t_end + 0.5 * dt
     return t[keep], v[keep]

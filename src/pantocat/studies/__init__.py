@@ -146,6 +146,22 @@ STUDIES: dict[str, tuple[str, dict, str]] = {
         "fe_check": ("bool", True, None, ""),
         "fe_f_max": _f(40.0, 1.0, 80.0, unit="Hz"),
     }, "reflection/transmission at claw masses and a dropper, 0 Hz values, FE check (Figs 4.2, 4.5-4.8)"),
+    "dropper_waves": ("chapter4.dropper_wave_study", {
+        "input_velocity": _f(0.6, 0.0, 10.0, lo_open=True, unit="m/s"),
+        "distance": _f(5.0, 1.0, 20.0, unit="m"),
+        "dropper_k": _f(1e5, 0.0, 1e9, lo_open=True, unit="N/m"),
+        "dropper_masses": _fl([0.195, 1.0], unit="kg", max_len=3),
+        "ramp": _f(5e-3, 1e-3, 0.05, unit="s"),
+        "t_end": _f(0.25, 0.05, 0.5, unit="s"),
+        "dts": _fl([3e-3, 1e-3, 1e-4], unit="s", max_len=4),
+        "alpha": _f(-0.1, -1.0 / 3.0, 0.0),
+        "element_length": _f(0.1, 0.0, 0.25, lo_open=True, unit="m"),
+        "steady_arm_mass": _f(9.6, 0.0, 100.0, unit="kg"),
+        "steady_arm_claw": _f(0.195, 0.0, 10.0, unit="kg"),
+        "steady_arm_stiffness": _f(10.0, 0.0, 1e6, unit="N/m"),
+        "steady_arm_distance": _f(15.0, 1.0, 40.0, unit="m"),
+        "steady_arm_measure": _f(5.0, 0.5, 40.0, unit="m"),
+    }, "velocity waves after mass drops at a dropper (one wire, both wires) and a heavy steady arm: exact strings vs FE (Figs 4.7, 4.9, 4.15-4.19)"),
     "mast": ("chapter4.mast_study", {
         "segment_length": _f(4.5, 0.5, 20.0, unit="m"),
         "measure_at": _f(2.25, 0.0, 20.0, lo_open=True, hi_open=True, unit="m"),
@@ -296,6 +312,12 @@ def parse_study(data: dict, source: str = "study") -> tuple[str, dict, str]:
         for i, d in enumerate(kwargs.get("dts", [])):
             if not 0.0 < d <= 0.01:
                 p.add(f"dts[{i}]", f"must be in (0, 0.01] s, got {d:g}")
+    if name == "dropper_waves":
+        if kwargs.get("steady_arm_measure", 5.0) >= kwargs.get("steady_arm_distance", 15.0):
+            p.add("steady_arm_measure", "must be < steady_arm_distance (between the steady arm and the drop)")
+        for i, dt in enumerate(kwargs.get("dts", [])):
+            if not dt <= 0.01:
+                p.add(f"dts[{i}]", f"must be in (0, 0.01] s, got {dt:g}")
     if name == "mast":
         L = kwargs.get("segment_length", schema["segment_length"][1])
         xm = kwargs.get("measure_at", schema["measure_at"][1])

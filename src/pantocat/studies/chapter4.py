@@ -368,3 +368,209 @@ def mast_study(segment_length=4.5, measure_at=2.25, input_velocity=0.6, ramp=5e-
                           "beams_EI_N_m2": {"contact": cw.EI, "messenger": mw.EI}}
     data = {"levels": (t_lv, lv), "alpha": alpha, "dt_fine": dt_fine, "dt_thesis": dt_thesis, "V0": V0}
     return StudyResult("mast", tables, summary, data)
+
+
+# ----------------------------------------------------------------------------- mass drops (§4.2.1-4.3.3)
+def _drop_line(length, droppers=(), *, k_drop=1e5, m_claw=0.195, beams=False, element_length=0.1,
+               single_wire=False, support=None):
+    """FE line for the mass-drop experiments: one span of ``length`` (absorbing ends, no gravity)
+    with linear droppers at ``droppers`` (x from the start), or a single contact wire of two spans
+    whose middle support carries ``support = (k, m)`` (the steady arm of §4.3.1)."""
+    ref = reference_description()
+    cw, mw = ref.contact, ref.messenger
+
+    def wire(w, role):
+        return {"role": role, "tension": w.tension, "mass_per_length": w.mass_per_length,
+                "EI": w.EI if beams else 1e-3, "end": "absorbing"}
+
+    if single_wire:
+        k, m = support
+        data = {"layout": {"n_spans": 2, "span": 0.5 * float(length)}, "wires": [wire(cw, "contact")],
+                "supports": {"steady_arm_stiffness": float(k), "steady_arm_mass": float(m)}}
+    else:
+        data = {"layout": {"n_spans": 1, "span": float(length), "encumbrance": 1.2},
+                "wires": [wire(cw, "contact"), wire(mw, "messenger")],
+                "droppers": {"positions": [float(x) for x in droppers], "stiffness": float(k_drop),
+                             "mass_per_length": 0.0, "clamp_mass_contact": float(m_claw),
+                             "clamp_mass_messenger": float(m_claw), "tension_only": False},
+                "presag": {"target_sag": [0.0] * len(droppers)},
+                "supports": {"steady_arm_stiffness": 1e-3}}  # holds the statics, no wave effect
+    return CatenaryModel(parse_description(data, "mass-drop line"), element_length=element_length, gravity=0.0)
+
+
+def dropper_wave_study(input_velocity=0.6, distance=5.0, dropper_k=1e5, dropper_masses=(0.195, 1.0), ramp=5e-3,
+                       t_end=0.25, dts=(3e-3, 1e-3, 1e-4), alpha=-0.1, element_length=0.1, steady_arm_mass=9.6,
+                       steady_arm_claw=0.195, steady_arm_stiffness=10.0, steady_arm_distance=15.0,
+                       steady_arm_measure=5.0) -> StudyResult:
+    """Velocity waves after mass drops near a dropper and a heavy steady arm (thesis §4.2-4.3).
+
+    A dropped mass is a force step F = m g (raised-cosine rise ``ramp``) that starts a
+    velocity step ``input_velocity`` V0 on the wire(s) it acts on (F = 2 Z V0 on one wire;
+    2 (Z_c + Z_m) V0 under a dropper, where both wires move).  Three experiments, each the
+    exact string solution (:class:`pantocat.reflection.StringNetwork`) against the FE line with
+    the reference wires (beams: dispersion) and with string-like wires (verification), HHT-alpha
+    and Newmark at each of ``dts``:
+
+    * **FEM A** (Figs 4.7, 4.9, 4.17, 4.18): a drop on one wire at ``distance`` before a dropper;
+      at the drop point the incident + reflected wave, ``distance`` behind the dropper the
+      transmitted waves on both wires; continuity (4.81): after the reflection, i + r = t.
+      Analytic for each of ``dropper_masses`` (the claw on each wire).
+    * **FEM B** (Fig 4.19): a drop under a dropper, ``distance`` from the next one; the waves
+      coming back to the drop point and the weighted sum (4.92) with a = Z_c / (Z_c + Z_m).
+    * **steady arm** (Figs 4.15-4.16, Table 4.2): a drop on the contact wire
+      ``steady_arm_distance`` from a steady arm (spring ``steady_arm_stiffness``, mass
+      ``steady_arm_mass`` + claw), measured ``steady_arm_measure`` from it.
+    """
+    ref = reference_description()
+    cw, mw = ref.contact, ref.messenger
+    Z = {"CW": reflection.impedance(cw.tension, cw.mass_per_length),
+         "MW": reflection.impedance(mw.tension, mw.mass_per_length)}
+    c = {"CW": math.sqrt(cw.tension / cw.mass_per_length), "MW": math.sqrt(mw.tension / mw.mass_per_length)}
+    T = {"CW": cw.tension, "MW": mw.tension}
+    mu = {"CW": cw.mass_per_length, "MW": mw.mass_per_length}
+    V0, d = float(input_velocity), float(distance)
+    g = 9.81
+    a0 = Z["CW"] / (Z["CW"] + Z["MW"])  # eq. (4.91)
+    length = 2.0 * (max(c.values()) * t_end + 3 * d + 10.0)
+    xd = 0.5 * length  # the dropper (FEM A) / the drop point (FEM B)
+    wid = {"CW": 0, "MW": 1}
+    net_id = {"CW": "c", "MW": "m"}
+    m_claw = dropper_masses[0]
+    tables, summary = {}, {}
+
+    def network(droppers, masses, nodes):
+        net = reflection.StringNetwork()
+        for w in ("CW", "MW"):
+            net.add_wire(net_id[w], T[w], mu[w], sorted(set(nodes) | set(droppers)))
+        for x in droppers:
+            net.add_link("c", x, "m", x, dropper_k)
+            net.add_mass("c", x, masses)
+            net.add_mass("m", x, masses)
+        return net
+
+    rms = lambda a, b: float(np.sqrt(np.mean((a - b) ** 2)) / V0)  # noqa: E731
+    fine = min(dts)
+    fe_cases = [(dt, "hht") for dt in dts] + [(dt, "newmark") for dt in dts if dt != fine]
+
+    def fe_runs(models, loads, stations, F0):
+        out = {}
+        beams_model, strings_model = models
+        for dt, sch in fe_cases:
+            out[f"FE beams {'HHT alpha=' + format(alpha, 'g') if sch == 'hht' else 'Newmark'} dt={dt:g} s"] = \
+                fe_step_run(beams_model, loads, stations, F0, ramp, t_end, dt, scheme=sch, alpha=alpha)
+        out[f"FE strings HHT alpha={alpha:g} dt={fine:g} s"] = fe_step_run(strings_model, loads, stations, F0, ramp,
+                                                                        t_end, fine, scheme="hht", alpha=alpha)
+        return out
+
+    # ---------------------------------------------------------------- FEM A
+    fema = {}
+    models_a = (_drop_line(length, [xd], k_drop=dropper_k, m_claw=m_claw, beams=True, element_length=element_length),
+                _drop_line(length, [xd], k_drop=dropper_k, m_claw=m_claw, element_length=element_length))
+    for inc in ("CW", "MW"):
+        other = "MW" if inc == "CW" else "CW"
+        F0 = 2.0 * Z[inc] * V0
+        stations = [(xd - d, wid[inc]), (xd + d, wid[inc]), (xd + d, wid[other])]
+        names = [f"{inc} at the drop (incident + reflected)", f"{inc} transmitted", f"{other} transmitted"]
+        tab = {}
+        t_ref = None
+        for mass in dropper_masses:
+            net = network([xd], mass, [xd - d, xd + d])
+            for (x, w), name in zip(stations, names):
+                wname = "CW" if w == 0 else "MW"
+                tt, v = reflection.step_response(
+                    lambda om: net.velocity(om, [(net_id[inc], xd - d, 1.0)], net_id[wname], x), F0, ramp, t_end)
+                t_ref = tt
+                tab[f"{name}, strings exact, claws {mass:g} kg [m/s]"] = v
+        runs = fe_runs(models_a, [(xd - d, wid[inc], 1.0)], stations, F0)
+        t_fine = runs[f"FE strings HHT alpha={alpha:g} dt={fine:g} s"][0]
+        on = lambda t, v: np.interp(t_fine, t, v)  # noqa: E731
+        table = {"t [s]": t_fine}
+        for key, v in tab.items():
+            table[key] = on(t_ref, v)
+        for label, (t, V) in runs.items():
+            for j, name in enumerate(names):
+                table[f"{name}, {label} [m/s]"] = on(t, V[:, j])
+        tables[f"fem_a_{inc}"] = table
+        # checks: FE strings vs exact strings; continuity (4.81) on the plateau after the reflection
+        ex = [table[f"{n}, strings exact, claws {m_claw:g} kg [m/s]"] for n in names]
+        fs = [table[f"{n}, FE strings HHT alpha={alpha:g} dt={fine:g} s [m/s]"] for n in names]
+        t_after = 2 * d / c[inc] + 10 * ramp
+        after = t_fine > t_after
+        R0 = -Z[other] / (Z["CW"] + Z["MW"])  # 0 Hz: rigid junction
+        fema[inc] = {
+            "drop_mass_kg": F0 / g, "step_force_N": F0,
+            "R_0Hz": R0, "T_same_0Hz": 1 + R0, "T_other_0Hz": 1 + R0,
+            "FE_strings_vs_exact_rms_over_V0": max(rms(a, b) for a, b in zip(fs, ex)),
+            "continuity_4_81_i_plus_r_minus_t_over_V0": float(np.max(np.abs(ex[0][after] - ex[1][after])) / V0),
+            "level_after_reflection_over_V0": float(np.mean(ex[0][after]) / V0),
+        }
+    summary["fem_a"] = fema
+    # ---------------------------------------------------------------- FEM B
+    xb = xd + d  # the next dropper
+    F0b = 2.0 * V0 * (Z["CW"] + Z["MW"])
+    models_b = (_drop_line(length, [xd, xb], k_drop=dropper_k, m_claw=m_claw, beams=True, element_length=element_length),
+                _drop_line(length, [xd, xb], k_drop=dropper_k, m_claw=m_claw, element_length=element_length))
+    net = network([xd, xb], m_claw, [])
+    stations = [(xd, 0), (xd, 1)]
+    tb = {}
+    for (x, w), wname in zip(stations, ("CW", "MW")):
+        tt, v = reflection.step_response(lambda om: net.velocity(om, [("c", xd, 1.0)], net_id[wname], x), F0b, ramp,
+                                         t_end)
+        tb[wname] = v
+    runs = fe_runs(models_b, [(xd, 0, 1.0)], stations, F0b)
+    t_fine = runs[f"FE strings HHT alpha={alpha:g} dt={fine:g} s"][0]
+    on = lambda t, v: np.interp(t_fine, t, v)  # noqa: E731
+    table = {"t [s]": t_fine}
+    for wname in ("CW", "MW"):
+        table[f"{wname} at the drop, strings exact [m/s]"] = on(tt, tb[wname])
+    table["weighted sum a v_CW + (1 - a) v_MW (4.92), strings exact [m/s]"] = on(tt, a0 * tb["CW"] + (1 - a0) * tb["MW"])
+    for label, (t, V) in runs.items():
+        table[f"weighted sum (4.92), {label} [m/s]"] = on(t, a0 * V[:, 0] + (1 - a0) * V[:, 1])
+        table[f"CW at the drop, {label} [m/s]"] = on(t, V[:, 0])
+        table[f"MW at the drop, {label} [m/s]"] = on(t, V[:, 1])
+    tables["fem_b"] = table
+    ws_ex = table["weighted sum a v_CW + (1 - a) v_MW (4.92), strings exact [m/s]"]
+    ws_fe = table[f"weighted sum (4.92), FE strings HHT alpha={alpha:g} dt={fine:g} s [m/s]"]
+    early = t_fine < 2 * d / max(c.values()) - ramp
+    summary["fem_b"] = {"drop_mass_kg": F0b / g, "step_force_N": F0b, "a_4_91": a0,
+                        "FE_strings_vs_exact_rms_over_V0": rms(ws_fe, ws_ex),
+                        "level_before_the_echoes_over_V0": float(np.mean(ws_ex[early & (t_fine > 3 * ramp)]) / V0),
+                        "first_echo_CW_s": 2 * d / c["CW"], "first_echo_MW_s": 2 * d / c["MW"]}
+    # ---------------------------------------------------------------- steady arm (§4.3.1)
+    m_sa = steady_arm_mass + steady_arm_claw
+    L2 = 2.0 * (c["CW"] * t_end + steady_arm_distance + 10.0)
+    xs = 0.5 * L2  # the steady arm (middle support)
+    F0s = 2.0 * Z["CW"] * V0
+    models_s = tuple(_drop_line(L2, beams=b, element_length=element_length, single_wire=True,
+                                support=(steady_arm_stiffness, m_sa)) for b in (True, False))
+    stations = [(xs + steady_arm_measure, 0)]
+    runs = fe_runs(models_s, [(xs + steady_arm_distance, 0, 1.0)], stations, F0s)
+    t_fine = runs[f"FE strings HHT alpha={alpha:g} dt={fine:g} s"][0]
+    on = lambda t, v: np.interp(t_fine, t, v)  # noqa: E731
+    net = reflection.StringNetwork()
+    net.add_wire("c", T["CW"], mu["CW"], [xs, xs + steady_arm_measure, xs + steady_arm_distance])
+    net.add_ground("c", xs, steady_arm_stiffness)
+    net.add_mass("c", xs, m_sa)
+    # the soft arm settles over 2 Z / k (34 s for 10 N/m): a damped transform keeps the FFT's
+    # wrap-around out (reflection.step_response)
+    tt, v_ex = reflection.step_response(
+        lambda om: net.velocity(om, [("c", xs + steady_arm_distance, 1.0)], "c", xs + steady_arm_measure), F0s, ramp,
+        t_end, decay=3.0)
+    table = {"t [s]": t_fine, "CW at the measuring point, strings exact [m/s]": on(tt, v_ex)}
+    for label, (t, V) in runs.items():
+        table[f"CW at the measuring point, {label} [m/s]"] = on(t, V[:, 0])
+    tables["steady_arm"] = table
+    t_refl = (steady_arm_distance + steady_arm_measure) / c["CW"]
+    ex = table["CW at the measuring point, strings exact [m/s]"]
+    summary["steady_arm"] = {
+        "mass_kg": m_sa, "stiffness_N_per_m": steady_arm_stiffness, "drop_mass_kg": F0s / g,
+        "reflection_arrives_s": t_refl, "mass_time_constant_m_over_2Z_s": m_sa / (2 * Z["CW"]),
+        "FE_strings_vs_exact_rms_over_V0": rms(table[f"CW at the measuring point, FE strings HHT alpha={alpha:g} "
+                                                     f"dt={fine:g} s [m/s]"], ex),
+        "min_velocity_after_reflection_over_V0": float(np.min(ex[t_fine > t_refl]) / V0),
+    }
+    summary["impedance_N_s_per_m"] = {"contact": Z["CW"], "messenger": Z["MW"]}
+    summary["wave_speed_m_per_s"] = {"contact": c["CW"], "messenger": c["MW"]}
+    summary["input_velocity_m_per_s"] = V0
+    data = {"dts": list(dts), "alpha": alpha, "fine": fine, "masses": list(dropper_masses), "V0": V0}
+    return StudyResult("dropper_waves", tables, summary, data)

@@ -14,7 +14,8 @@ import numpy as np
 from .chapter2 import DROPPER_SPACING
 
 __all__ = ["plot_frf", "plot_geometric_force", "plot_routes", "plot_kc_sweep", "plot_head_mass", "plot_wave_speeds",
-           "plot_reflection", "plot_mast", "plot_integrators", "PLOTTERS"]
+           "plot_reflection", "plot_mast", "plot_integrators", "plot_dropper_waves",
+           "PLOTTERS"]
 
 
 def _plt():
@@ -455,6 +456,80 @@ def plot_integrators(result, out_dir) -> list[str]:
     return [_save(fig, Path(out_dir) / "integrators.png")]
 
 
+def plot_dropper_waves(result, out_dir) -> list[str]:
+    """Velocity waves after mass drops: at a dropper, one wire (Figs 4.7, 4.9, 4.17, 4.18) and both
+    (Fig 4.19), and at a heavy steady arm (Figs 4.15-4.16)."""
+    plt = _plt()
+    s, d = result.summary, result.data
+    dts, al, fine, masses = d["dts"], d["alpha"], d["fine"], d["masses"]
+    fe_labels = [f"FE beams {'HHT alpha=' + format(al, 'g') if sch == 'hht' else 'Newmark'} dt={dt:g} s"
+                 for dt, sch in [(dt, "hht") for dt in dts] + [(dt, "newmark") for dt in dts if dt != fine]]
+    fe_labels.append(f"FE strings HHT alpha={al:g} dt={fine:g} s")
+    fig, axes = plt.subplots(2, 3, figsize=(17, 9))
+    for ax, inc in zip(axes[0, :2], ("CW", "MW")):
+        tab = result.tables[f"fem_a_{inc}"]
+        t = 1e3 * tab["t [s]"]
+        other = "MW" if inc == "CW" else "CW"
+        for ls, m in zip(("-", "--"), masses):
+            for col, name in (("C0", f"{inc} at the drop (incident + reflected)"), ("C3", f"{inc} transmitted"),
+                              ("C2", f"{other} transmitted")):
+                ax.plot(t, tab[f"{name}, strings exact, claws {m:g} kg [m/s]"], color=col, ls=ls, lw=1.1,
+                        label=f"{name}, claws {m:g} kg")
+        a = s["fem_a"][inc]
+        ax.set_title(f"drop on the {inc} ({a['drop_mass_kg']:.1f} kg) 5 m before a dropper: exact strings\n"
+                     f"0 Hz: R = {a['R_0Hz']:.3f}, T = {a['T_same_0Hz']:.3f} on both wires "
+                     f"({'Fig 4.7' if inc == 'CW' else 'Fig 4.9'})", fontsize=9)
+    ax = axes[0, 2]
+    for inc, col in (("CW", "C0"), ("MW", "C3")):
+        tab = result.tables[f"fem_a_{inc}"]
+        t = 1e3 * tab["t [s]"]
+        ax.plot(t, tab[f"{inc} at the drop (incident + reflected), strings exact, claws {masses[0]:g} kg [m/s]"],
+                color="k", lw=1.6, alpha=0.5 if inc == "MW" else 1.0,
+                label=f"{inc}: exact strings" if inc == "CW" else f"{inc}: exact strings (grey)")
+        for j, lab in enumerate(fe_labels[:-1]):
+            ax.plot(t, tab[f"{inc} at the drop (incident + reflected), {lab} [m/s]"], color=f"C{j}", lw=0.8,
+                    ls="-" if inc == "CW" else ":", label=f"{inc}: {lab}")
+    ax.set_title("FEM A, incident + reflected at the drop: the FE beams at each dt (Figs 4.17-4.18)", fontsize=9)
+    ax = axes[1, 0]
+    tab = result.tables["fem_b"]
+    t = 1e3 * tab["t [s]"]
+    ax.plot(t, tab["weighted sum a v_CW + (1 - a) v_MW (4.92), strings exact [m/s]"], "k", lw=1.6, label="exact strings")
+    for j, lab in enumerate(fe_labels):
+        ax.plot(t, tab[f"weighted sum (4.92), {lab} [m/s]"], color=f"C{j}", lw=0.8, label=lab)
+    b = s["fem_b"]
+    ax.axvline(1e3 * b["first_echo_CW_s"], color="0.7", lw=0.6)
+    ax.axvline(1e3 * b["first_echo_MW_s"], color="0.7", lw=0.6, ls="--")
+    ax.set_title(f"FEM B: drop under a dropper ({b['drop_mass_kg']:.1f} kg), 5 m from the next one;\n"
+                 f"a v_CW + (1 - a) v_MW at the drop, a = {b['a_4_91']:.4f} (eq. 4.92, Fig 4.19)", fontsize=9)
+    ax = axes[1, 1]
+    tab = result.tables["steady_arm"]
+    t = 1e3 * tab["t [s]"]
+    ax.plot(t, tab["CW at the measuring point, strings exact [m/s]"], "k", lw=1.6, label="exact strings")
+    for j, lab in enumerate(fe_labels):
+        ax.plot(t, tab[f"CW at the measuring point, {lab} [m/s]"], color=f"C{j}", lw=0.8, label=lab)
+    sa = s["steady_arm"]
+    ax.set_title(f"heavy steady arm ({sa['mass_kg']:.2f} kg, {sa['stiffness_N_per_m']:g} N/m): drop of "
+                 f"{sa['drop_mass_kg']:.1f} kg 15 m away,\nmeasured 5 m from the arm (Figs 4.15-4.16)", fontsize=9)
+    axes[1, 2].axis("off")
+    lines = ["FE (string-like wires, dt = %g s) vs exact strings, RMS / V0:" % fine]
+    for inc in ("CW", "MW"):
+        lines.append(f"  FEM A, drop on the {inc}: {s['fem_a'][inc]['FE_strings_vs_exact_rms_over_V0']:.4f}")
+    lines.append(f"  FEM B (weighted sum): {s['fem_b']['FE_strings_vs_exact_rms_over_V0']:.4f}")
+    lines.append(f"  steady arm: {s['steady_arm']['FE_strings_vs_exact_rms_over_V0']:.4f}")
+    lines.append("")
+    lines.append("continuity (4.81), exact: |(i + r) - t| / V0 after the reflection:")
+    for inc in ("CW", "MW"):
+        lines.append(f"  {inc}: {s['fem_a'][inc]['continuity_4_81_i_plus_r_minus_t_over_V0']:.1e}")
+    axes[1, 2].text(0.0, 0.95, "\n".join(lines), va="top", family="monospace", fontsize=9)
+    for ax in list(axes[0]) + list(axes[1, :2]):
+        ax.set_xlabel("time after the drop t [ms]")
+        ax.set_ylabel("vertical velocity [m/s]")
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=6)
+    fig.tight_layout()
+    return [_save(fig, Path(out_dir) / "dropper_waves.png")]
+
+
 def plot_mast(result, out_dir) -> list[str]:
     """The messenger wave trapped at the mast (Figs 4.14, 4.20) and the support reflections (Fig 4.21)."""
     plt = _plt()
@@ -501,6 +576,7 @@ def plot_mast(result, out_dir) -> list[str]:
 
 
 PLOTTERS = {
+    "dropper_waves": plot_dropper_waves,
     "integrators": plot_integrators,
     "mast": plot_mast,
     "reflection": plot_reflection,
