@@ -174,3 +174,24 @@ def test_damped_step_response_of_a_soft_heavy_support_matches_its_ode():
     assert np.max(np.abs(v - sol.y[1])) < 1e-4 * V0
     _, v_plain = reflection.step_response(H, 2 * Z * V0, tau, 0.3)
     assert np.max(np.abs(v_plain - sol.y[1])) > 1e-3 * V0  # wrap-around of the slow settling
+
+
+def test_dropper_parameter_variations_figs_4_6_4_8():
+    """Around the reinforced dropper (1 kg claws, 1e5 N/m), 50-120 Hz: the claw on the incident
+    wire dominates (more mass, more reflection), a stiffer dropper passes more to the other wire
+    and less along the same one, damping reflects more and transmits less on both wires; at 0 Hz
+    only the tensions count (4.86)-(4.87)."""
+    from pantocat.studies.chapter4 import dropper_variations
+
+    f = np.linspace(50.0, 120.0, 141)
+    for Za, Zb in ((ZC, ZM), (ZM, ZC)):
+        var = dropper_variations(f, Za, Zb)
+        mean = {lab: {k: np.mean(np.abs(r[k])) for k in ("R", "T_same", "T_other")} for lab, r in var.items()}
+        nom = mean["nominal"]
+        d = {lab: {k: mean[lab][k] - nom[k] for k in nom} for lab in mean}
+        assert d["claw on the incident wire x2"]["R"] > 0.15 > abs(d["claw on the other wire x2"]["R"])
+        assert d["stiffness x2"]["T_other"] > 0.1 and d["stiffness x2"]["T_same"] < -0.1
+        assert d["damping 100 N s/m"]["R"] > 0 and d["damping 100 N s/m"]["T_same"] < 0
+        assert d["damping 100 N s/m"]["T_other"] < 0
+        T0 = [abs(r["T_same"][0]) for r in dropper_variations([1e-4], Za, Zb).values()]
+        assert np.allclose(T0, reflection.zero_frequency_transmission(Za, Zb), atol=1e-8)

@@ -58,9 +58,30 @@ def fe_mass_transmission(m=1.0, T=22e3, mu=1.35, L=200.0, xm=100.0, xf=40.0, x1=
     return f, np.abs(V2) / np.where(good, np.abs(V1), 1.0), good
 
 
+def dropper_variations(f, Z_a, Z_b, nominal_mass=1.0, k=1e5, d=0.0, factors=(0.5, 2.0), damping=(100.0,)):
+    """|R|, |T_same|, |T_other|(f) of a dropper when one parameter changes (thesis Figs 4.6, 4.8).
+
+    Nominal: claws of ``nominal_mass`` on both wires (the thesis's reinforced dropper, 1 kg),
+    stiffness ``k``, damping ``d``; each of the incident-wire claw, the other claw and the
+    stiffness is scaled by each of ``factors``, and the damping set to each of ``damping``.
+    Returns ``{label: junction result}`` with ``"nominal"`` first.
+    """
+    w = 2 * np.pi * np.asarray(f, dtype=float)
+    nominal = dict(m_a=nominal_mass, m_b=nominal_mass, k=k, d=d)
+    cases = {"nominal": nominal}
+    for fac in factors:
+        cases[f"claw on the incident wire x{fac:g}"] = dict(nominal, m_a=nominal_mass * fac)
+        cases[f"claw on the other wire x{fac:g}"] = dict(nominal, m_b=nominal_mass * fac)
+        cases[f"stiffness x{fac:g}"] = dict(nominal, k=k * fac)
+    for dd in damping:
+        cases[f"damping {dd:g} N s/m"] = dict(nominal, d=dd)
+    return {label: reflection.junction(w, Z_a, p["m_a"], Z_b, p["m_b"], k=p["k"], d=p["d"]) for label, p in cases.items()}
+
+
 def reflection_study(masses=(0.195, 1.0), f_max=120.0, dropper_k=1e5, dropper_d=0.0, dropper_mass=0.195,
                      fe_check=True, fe_f_max=40.0) -> StudyResult:
-    """Coefficients vs frequency for claw masses and a dropper, 0 Hz values, FE check."""
+    """Coefficients vs frequency for claw masses and a dropper, 0 Hz values, FE check, and the
+    dropper's parameter variations (Figs 4.6, 4.8: :func:`dropper_variations`)."""
     ref = reference_description()
     cw, mw = ref.contact, ref.messenger
     Zc, Zm = reflection.impedance(cw.tension, cw.mass_per_length), reflection.impedance(mw.tension, mw.mass_per_length)
@@ -77,7 +98,31 @@ def reflection_study(masses=(0.195, 1.0), f_max=120.0, dropper_k=1e5, dropper_d=
         tables["dropper"][f"|R| {inc} incident"] = np.abs(r["R"])
         tables["dropper"][f"|T same wire| {inc} incident"] = np.abs(r["T_same"])
         tables["dropper"][f"|T other wire| {inc} incident"] = np.abs(r["T_other"])
+    variations = {}
+    bands = ((1.0, 50.0), (50.0, f_max))
+    for inc, (Za, Zb) in {"CW": (Zc, Zm), "MW": (Zm, Zc)}.items():
+        var = dropper_variations(f, Za, Zb, k=dropper_k, d=dropper_d)
+        tab = {"f [Hz]": f}
+        for label, r in var.items():
+            for key in ("R", "T_same", "T_other"):
+                tab[f"|{key}| {label}"] = np.abs(r[key])
+        tables[f"variations_{inc}"] = tab
+        nom = var["nominal"]
+        changes = {}
+        for label, r in var.items():
+            if label == "nominal":
+                continue
+            changes[label] = {}
+            for lo, hi in bands:
+                sel = (f >= lo) & (f <= hi)
+                changes[label][f"{lo:g}-{hi:g} Hz"] = {
+                    key: float(np.mean(np.abs(r[key][sel]) - np.abs(nom[key][sel]))) for key in ("R", "T_same", "T_other")}
+        # 0 Hz: only the tensions matter (eqs. 4.86-4.87), whatever the masses, k and d
+        T0 = [float(np.abs(r["T_same"][0])) for r in dropper_variations([1e-4], Za, Zb, k=dropper_k, d=dropper_d).values()]
+        variations[inc] = {"mean_change_of_the_magnitudes": changes,
+                           "T_same_at_1e-4_Hz_min_max": [min(T0), max(T0)]}
     summary = {
+        "dropper_variations": variations,
         "impedance_N_s_per_m": {"contact": Zc, "messenger": Zm},
         "zero_frequency": {"T_CW_to_CW (4.86)": reflection.zero_frequency_transmission(Zc, Zm),
                            "T_MW_to_MW (4.87)": reflection.zero_frequency_transmission(Zm, Zc)},

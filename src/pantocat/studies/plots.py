@@ -394,7 +394,29 @@ def plot_reflection(result, out_dir) -> list[str]:
         ax.grid(alpha=0.3)
         ax.legend(fontsize=7)
     fig.tight_layout()
-    return [_save(fig, Path(out_dir) / "reflection.png")]
+    paths = [_save(fig, Path(out_dir) / "reflection.png")]
+    if "variations_CW" in result.tables:
+        fig, axes = plt.subplots(2, 3, figsize=(16, 8.5), sharex=True)
+        for row, inc in enumerate(("CW", "MW")):
+            tab = result.tables[f"variations_{inc}"]
+            labels = [k[len("|R| "):] for k in tab if k.startswith("|R| ")]
+            for col, key in enumerate(("R", "T_same", "T_other")):
+                ax = axes[row, col]
+                for i, label in enumerate(labels):
+                    ax.plot(tab["f [Hz]"], tab[f"|{key}| {label}"], color="k" if label == "nominal" else f"C{i}",
+                            lw=2.0 if label == "nominal" else 1.0, ls="-" if "x0.5" in label or label == "nominal"
+                            or "damping" in label else "--", label=label)
+                ax.set_title(f"|{key}|, wave on the {inc} (Fig {'4.6' if inc == 'CW' else '4.8'})", fontsize=9)
+                ax.grid(alpha=0.3)
+                if row == 1:
+                    ax.set_xlabel("frequency f [Hz]")
+            axes[row, 0].set_ylabel("coefficient magnitude [-]")
+        axes[0, 2].legend(fontsize=7)
+        fig.suptitle("dropper parameter variations around the reinforced dropper (1 kg claws, k = 1e5 N/m): "
+                     "at 0 Hz only the tensions matter", fontsize=10)
+        fig.tight_layout()
+        paths.append(_save(fig, Path(out_dir) / "reflection_variations.png"))
+    return paths
 
 
 def plot_integrators(result, out_dir) -> list[str]:
