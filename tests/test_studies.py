@@ -11,6 +11,7 @@ from pantocat.geometric_force import dynamic_stiffness
 from pantocat.pantograph import PantographParams, modal_frequencies
 from pantocat.studies import STUDIES, load_study, main, parse_study, run_study
 from pantocat.studies import chapter2 as c2
+from pantocat.studies.plots import PLOTTERS
 
 P = PantographParams.en50318()
 SCEN = Path(__file__).resolve().parents[1] / "scenarios" / "studies"
@@ -214,7 +215,7 @@ def test_wave_speed_study_measures_phase_and_group_velocity(tmp_path):
         parse_study({"study": "wave_speeds", "freqs": [100.0], "dts": [3e-3]})
 
 
-def test_mast_study_fe_matches_string_network_and_thesis_levels():
+def test_mast_study_fe_matches_string_network_and_thesis_levels(tmp_path):
     """§4.2.3 / §4.3.4: the FE line with string-like wires reproduces the exact string network
     (bounce series = network to round-off when the steady arm is neglected) and the thesis's
     0 Hz velocity levels on every plateau; the reference steady arm changes the levels
@@ -222,6 +223,7 @@ def test_mast_study_fe_matches_string_network_and_thesis_levels():
     from pantocat.studies.chapter4 import mast_study
 
     r = mast_study(t_end=0.2, n_levels=5)
+    assert Path(PLOTTERS["mast"](r, tmp_path)[0]).is_file()
     s = r.summary
     rms = s["rms_over_V0"]
     assert rms["bounce_series_vs_network (steady arm neglected)"] < 1e-12
@@ -237,7 +239,7 @@ def test_mast_study_fe_matches_string_network_and_thesis_levels():
         parse_study({"study": "mast", "segment_length": 4.5, "measure_at": 5.0})
 
 
-def test_integrator_study_reproduces_the_thesis_findings():
+def test_integrator_study_reproduces_the_thesis_findings(tmp_path):
     """§3.3 (Figs 3.8-3.14): at dt = 1 ms the FE beam follows the modal solution in the 0-30 Hz
     band (a few % error), at 3 ms it does not; at 3 ms the discrete model's group velocity falls
     with frequency (the 'inverse behaviour' the thesis saw) while the beam's rises; HHT-alpha
@@ -245,6 +247,7 @@ def test_integrator_study_reproduces_the_thesis_findings():
     from pantocat.studies.chapter3 import integrator_study
 
     r = integrator_study(t_end=0.6, alphas=(-1.0 / 3.0, -0.1))
+    assert Path(PLOTTERS["integrators"](r, tmp_path)[0]).is_file()
     e = r.summary["step_response_errors"]
     key = "a_rel_rms_error_lowpass_30Hz"
     assert e["Newmark dt=0.001 s"][key] < 0.1 and e["HHT alpha=-0.1 dt=0.001 s"][key] < 0.12
@@ -261,7 +264,7 @@ def test_integrator_study_reproduces_the_thesis_findings():
         parse_study({"study": "integrators", "alphas": [0.2]})
 
 
-def test_dropper_wave_study_fe_matches_exact_strings_and_the_0Hz_coefficients():
+def test_dropper_wave_study_fe_matches_exact_strings_and_the_0Hz_coefficients(tmp_path):
     """§4.2-4.3 mass drops: the thesis's dropped masses (Table 4.3: 21.1 / 16.1 / 37.2 kg for
     0.6 m/s); the FE line with string-like wires follows the exact string network within 1 % of
     V0 for a drop near a dropper (one wire, both wires) and at a heavy steady arm; the plateau
@@ -270,6 +273,7 @@ def test_dropper_wave_study_fe_matches_exact_strings_and_the_0Hz_coefficients():
     from pantocat.studies.chapter4 import dropper_wave_study
 
     r = dropper_wave_study(dts=(1e-3, 1e-4), dropper_masses=(0.195,), t_end=0.2)
+    assert Path(PLOTTERS["dropper_waves"](r, tmp_path)[0]).is_file()
     s = r.summary
     a = 0.5673
     assert s["fem_a"]["CW"]["drop_mass_kg"] == pytest.approx(21.1, abs=0.05)

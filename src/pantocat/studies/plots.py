@@ -33,6 +33,15 @@ def _save(fig, path: Path) -> str:
     return str(path)
 
 
+def _label_axes(axes, xlabel: str, ylabel: str, legend_size: float = 7) -> None:
+    """Axis labels, a light grid and the legend on each of ``axes``."""
+    for ax in axes:
+        ax.set_xlabel(xlabel)
+        ax.set_ylabel(ylabel)
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=legend_size)
+
+
 def _kc_label(kc: float) -> str:
     return f"{kc / 1e6:g} MN/m" if kc >= 1e6 else f"{kc / 1e3:g} kN/m"
 
@@ -457,23 +466,16 @@ def plot_integrators(result, out_dir) -> list[str]:
                 label=f"FE, HHT α = {al:.3g}")
     ax.set_xlim(0.28, 0.5)
     ax.set_title(f"HHT-α at dt = {1e3 * dt:g} ms for four α (Fig 3.14)", fontsize=9)
-    for ax in (axes[0, 2], axes[1, 0], axes[1, 1]):
-        ax.set_xlabel("time after the step t [s]")
-        ax.set_ylabel("acceleration [m/s²]")
-        ax.grid(alpha=0.3)
-        ax.legend(fontsize=7)
+    _label_axes((axes[0, 2], axes[1, 0], axes[1, 1]), "time after the step t [s]", "acceleration [m/s²]")
     ax = axes[1, 2]
     dg = result.tables["discrete_group_velocity"]
     f = dg["f [Hz]"]
     for i, key in enumerate(k for k in dg if k != "f [Hz]"):
         ax.plot(f, dg[key], "k-" if "exact" in key else "o-", color=None if "exact" in key else f"C{i}",
                 label=key.replace(" [m/s]", "").replace("group velocity ", ""))
-    ax.set_xlabel("frequency f [Hz]")
-    ax.set_ylabel("group velocity [m/s]")
     ax.set_title("discrete model: at dt = 3 ms high frequencies travel slower\n"
                  "(the thesis's 'inverse behaviour'), at 1 ms faster, as in the beam", fontsize=9)
-    ax.grid(alpha=0.3)
-    ax.legend(fontsize=7)
+    _label_axes([ax], "frequency f [Hz]", "group velocity [m/s]")
     fig.tight_layout()
     return [_save(fig, Path(out_dir) / "integrators.png")]
 
@@ -543,11 +545,7 @@ def plot_dropper_waves(result, out_dir) -> list[str]:
     for inc in ("CW", "MW"):
         lines.append(f"  {inc}: {s['fem_a'][inc]['continuity_4_81_i_plus_r_minus_t_over_V0']:.1e}")
     axes[1, 2].text(0.0, 0.95, "\n".join(lines), va="top", family="monospace", fontsize=9)
-    for ax in list(axes[0]) + list(axes[1, :2]):
-        ax.set_xlabel("time after the drop t [ms]")
-        ax.set_ylabel("vertical velocity [m/s]")
-        ax.grid(alpha=0.3)
-        ax.legend(fontsize=6)
+    _label_axes(list(axes[0]) + list(axes[1, :2]), "time after the drop t [ms]", "vertical velocity [m/s]", 6)
     fig.tight_layout()
     return [_save(fig, Path(out_dir) / "dropper_waves.png")]
 
@@ -588,11 +586,7 @@ def plot_mast(result, out_dir) -> list[str]:
                  f"from the support (Fig 4.21)\nbracket reflects fully; steady arm "
                  f"{100 * sr['CW']['reflected_over_incident_10ms_after_arrival']:.0f} % after 10 ms "
                  f"(2Z/k = {1e3 * sr['CW']['time_constant_2Z_over_k_s']:.0f} ms)", fontsize=9)
-    for ax in axes:
-        ax.set_xlabel("time after the drop t [ms]")
-        ax.set_ylabel("vertical velocity [m/s]")
-        ax.grid(alpha=0.3)
-        ax.legend(fontsize=7)
+    _label_axes(axes, "time after the drop t [ms]", "vertical velocity [m/s]")
     fig.tight_layout()
     return [_save(fig, Path(out_dir) / "mast.png")]
 
