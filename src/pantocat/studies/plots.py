@@ -471,8 +471,11 @@ def plot_integrators(result, out_dir) -> list[str]:
     dg = result.tables["discrete_group_velocity"]
     f = dg["f [Hz]"]
     for i, key in enumerate(k for k in dg if k != "f [Hz]"):
-        ax.plot(f, dg[key], "k-" if "exact" in key else "o-", color=None if "exact" in key else f"C{i}",
-                label=key.replace(" [m/s]", "").replace("group velocity ", ""))
+        label = key.replace(" [m/s]", "").replace("group velocity ", "")
+        if "exact" in key:
+            ax.plot(f, dg[key], "k-", lw=2, label=label)
+        else:
+            ax.plot(f, dg[key], "o-", color=f"C{i}", label=label)
     ax.set_title("discrete model: at dt = 3 ms high frequencies travel slower\n"
                  "(the thesis's 'inverse behaviour'), at 1 ms faster, as in the beam", fontsize=9)
     _label_axes([ax], "frequency f [Hz]", "group velocity [m/s]")
