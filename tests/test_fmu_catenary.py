@@ -207,13 +207,13 @@ def test_coupled_with_pantograph_libcosim_matches_fmpy(built_fmus):
     assert res["ok"], (res["status"], res["stderr"])
     lc = [row[0] for row in res["values"]]
 
-    # libcosim does not pass connected values during initialization: the pantograph
-    # starts in equilibrium against its z_wire start value (0), and the catenary's
-    # z_wire (static height at x0, here != 0) reaches it before the first step.
+    # libcosim passes connected values during initialization, and the catenary computes its
+    # outputs in initialization mode (InitialUnknowns): the pantograph starts in equilibrium
+    # against the catenary's static height at x0 (here != 0), as in our orchestrator.
     with FmpyInstance(built_fmus["Catenary"], instance_name="c", start_values=START) as cat:
         z0, v0 = cat.get("z_wire", "v_wire")
         assert abs(z0) > 1e-3
-        with FmpyInstance(built_fmus["Pantograph"], instance_name="p") as pan:
+        with FmpyInstance(built_fmus["Pantograph"], instance_name="p", init_inputs={"z_wire": z0}) as pan:
             mine = []
             F, = pan.get("F_contact")
             pan.set(z_wire=z0, v_wire=v0)
@@ -332,3 +332,36 @@ def test_two_pantographs_catenary_fmu(tmp_path, model, built_fmus):
     assert np.all(F_hist >= 0.0) and np.all(np.isfinite(F_hist))
     assert 50.0 < F_hist[:, 0].mean() < 300.0 and 50.0 < F_hist[:, 1].mean() < 300.0
     assert not np.allclose(F_hist[:, 0], F_hist[:, 1])  # the two see different wire states
+
+
+def test_outputs_are_computed_in_initialization_mode(fmu, model):
+    """FMI 2.0 InitialUnknowns: read in initialization mode, z_wire is the static height at the
+    x0 set so far (recomputed when x0 changes there), and fmi2ExitInitializationMode keeps it."""
+    from fmpy import extract, read_model_description
+    from fmpy.fmi2 import FMU2Slave
+    import shutil
+
+    md = read_model_description(str(fmu))
+    vr = {v.name: v.valueReference for v in md.modelVariables}
+    d = extract(str(fmu))
+    f = FMU2Slave(guid=md.guid, unzipDirectory=d, modelIdentifier=md.coSimulation.modelIdentifier,
+                  instanceName="init")
+    try:
+        f.instantiate()
+        f.setupExperiment(startTime=0.0)
+        f.setReal([vr["element_length"], vr["speed"], vr["x0"]], [EL, SPEED, X0])
+        f.enterInitializationMode()
+        z_a = f.getReal([vr["z_wire"], vr["x_contact"]])
+        f.setReal([vr["x0"]], [X0 + 13.0])  # a parameter changed in initialization mode
+        z_b = f.getReal([vr["z_wire"], vr["x_contact"]])
+        f.exitInitializationMode()
+        z_c = f.getReal([vr["z_wire"], vr["x_contact"]])
+        f.terminate()
+        f.freeInstance()
+    finally:
+        shutil.rmtree(d, ignore_errors=True)
+    h = model.static_height(np.array([X0, X0 + 13.0]))
+    assert abs(h[0] - h[1]) > 1e-3
+    assert z_a == pytest.approx([h[0], X0], abs=1e-12)
+    assert z_b == pytest.approx([h[1], X0 + 13.0], abs=1e-12)
+    assert z_c == z_b

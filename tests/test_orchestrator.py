@@ -500,3 +500,42 @@ def test_two_pantographs_iterative_at_2MN(built_fmus, catenary2_fmu):
     assert np.max(np.abs(it2.F_contact[early, 0] - it1.F_contact[early])) < 20 * sc2.run.tol
     its = it2.iterations[1:]
     assert its.mean() < 5.0 and its.max() <= 30
+
+
+@fmu
+def test_libcosim_runs_two_pantographs_like_the_orchestrator(built_fmus, catenary2_fmu, tmp_path):
+    """The two-point Catenary.fmu and two Pantograph.fmu instances in libcosim's master give the
+    orchestrator's Jacobi run with run.spacing (both pantographs) to round-off."""
+    data = reference_data()
+    data["layout"]["n_spans"] = 4
+    cfg = tmp_path / "four_spans.toml"
+    cfg.write_text(dump_toml(data))
+    n_steps = 300
+    d = _two_pantograph_data(coupling="jacobi", distance=n_steps * 1e-3 * 320 / 3.6)
+    d["analysis"] = {"x_start": 31.0, "x_end": 35.0}
+    d["catenary"] = {"config": str(cfg), "element_length": 0.5}
+    sc = parse_scenario(d, source="libcosim two")
+    r = Cosimulation(sc, built_fmus["Pantograph"], catenary2_fmu).run(progress=False)
+    initial = {"catenary.config": str(cfg), "catenary.speed": sc.run.speed,
+               "catenary.element_length": sc.catenary.element_length, "catenary.alpha": sc.catenary.alpha,
+               "catenary.scheme": sc.catenary.scheme}
+    for i, x0 in enumerate(sc.run.x0s, start=1):
+        initial[f"catenary.x0[{i}]"] = x0
+    for i, x in enumerate(sc.output.probes, start=1):
+        initial[f"catenary.probe_x[{i}]"] = x
+    # no z_wire start values: libcosim reads the catenary's outputs in initialization mode
+    # (InitialUnknowns, computed on demand) and passes the static heights at x0[1], x0[2] off
+    # the line's supports to the pantographs before their fmi2ExitInitializationMode
+    connections = []
+    for p in (1, 2):
+        for k, v in sc.pantograph.fmu_values().items():
+            initial[f"pan{p}.{k}"] = v
+        connections += [(f"catenary.z_wire[{p}]", f"pan{p}.z_wire"), (f"catenary.v_wire[{p}]", f"pan{p}.v_wire"),
+                        (f"pan{p}.F_contact", f"catenary.F_contact[{p}]")]
+    res = run_libcosim({"catenary": catenary2_fmu, "pan1": built_fmus["Pantograph"], "pan2": built_fmus["Pantograph"]},
+                       n_steps=n_steps, h=sc.run.dt, initial=initial, connections=connections,
+                       outputs=["pan1.F_contact", "pan2.F_contact"])
+    assert res["ok"], res
+    F_lc = np.array(res["values"])
+    scale = np.max(np.abs(r.F_contact))
+    assert np.max(np.abs(F_lc - r.F_contact[1:n_steps + 1])) / scale < 1e-6

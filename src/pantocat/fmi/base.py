@@ -367,6 +367,8 @@ class PantocatSlave(Fmi2Slave):
         self._last_out: dict[tuple, list] = {}
         self._failed: str | None = None
         self._initialized = False
+        self._initializing = False  # between fmi2EnterInitializationMode and fmi2ExitInitializationMode
+        self._initial_key = None  # parameters + inputs the initial outputs were computed for
         self._time = 0.0
         self._start_time = 0.0
         self.debug_tracebacks = False
@@ -606,9 +608,38 @@ class PantocatSlave(Fmi2Slave):
         self._time = float(start_time)
 
     def enter_initialization_mode(self):
-        pass
+        self._initializing = True
+
+    def _non_output_key(self) -> tuple:
+        return tuple(self.v[name] for name, m in self._meta.items()
+                     if self.vars[m["vr"]].causality != Fmi2Causality.output)
+
+    def _prepare_initial_outputs(self) -> None:
+        """In initialization mode the outputs are InitialUnknowns (FMI 2.0 §3.2.3): a master
+        may read them before fmi2ExitInitializationMode, e.g. to hand the catenary's static wire
+        height to the pantograph (libcosim does).  Compute them from the current parameters and
+        inputs with ``on_initialize`` (once per set of values); exit_initialization_mode reuses
+        the result when nothing changed.  A failure here leaves the start values: the same
+        problem is reported, with its message, at fmi2ExitInitializationMode."""
+        if self._failed or self._pending:
+            return
+        key = self._non_output_key()
+        if key == self._initial_key:
+            return
+        try:
+            from ..errors import Problems
+
+            problems = Problems(source=f"{type(self).__name__} parameters")
+            self.validate(problems)
+            if problems:
+                return
+            self.on_initialize()
+            self._initial_key = key
+        except Exception:  # noqa: BLE001 - reported by exit_initialization_mode
+            self._initial_key = None
 
     def exit_initialization_mode(self):
+        self._initializing = False
         if self._failed:
             self.log(f"{self.instance_name}: {self._failed}", Fmi2Status.error)
             return
@@ -629,7 +660,9 @@ class PantocatSlave(Fmi2Slave):
             self._fail("initialization failed, " + "; ".join(problems.items)
                        + " -- every do_step will be discarded")
             return
-        self.on_initialize()
+        if self._initial_key is None or self._initial_key != self._non_output_key():
+            self.on_initialize()
+        self._initial_key = None
         self._initialized = True
         self._time = self._start_time
         self._remember_all()
@@ -690,6 +723,8 @@ class PantocatSlave(Fmi2Slave):
         # variable list is cached per (type, value references); the values are read through
         # ``var.getter`` at call time (getters may be replaced at initialization).  Any failure
         # falls back to the per-variable path below, which logs and returns the last good value.
+        if self._initializing:  # outputs read in initialization mode: compute them first
+            self._prepare_initial_outputs()
         key = (cls, tuple(vrs))
         plan = self._get_plans.get(key)
         if plan is not None:
