@@ -287,11 +287,9 @@ class FmuSlave:
 
     def names(self, prefix: str) -> list[str]:
         """Structured array names ``prefix[1]``, ``prefix[2]``, ... present in the FMU."""
-        out, i = [], 1
-        while f"{prefix}[{i}]" in self.vars:
-            out.append(f"{prefix}[{i}]")
-            i += 1
-        return out
+        from ..fmi import indexed_names
+
+        return indexed_names(prefix, self.vars)
 
     def set(self, values: dict) -> None:
         for name, value in values.items():

@@ -16,7 +16,17 @@ from __future__ import annotations
 import hashlib
 from pathlib import Path
 
-__all__ = ["package_source_hash"]
+__all__ = ["package_source_hash", "indexed_names"]
+
+
+def indexed_names(prefix: str, present) -> list[str]:
+    """FMI structured names ``prefix[1]``, ``prefix[2]``, ... as long as they are in ``present``
+    (any container of variable names: an FMU's registered values, a model description's)."""
+    out, i = [], 1
+    while f"{prefix}[{i}]" in present:
+        out.append(f"{prefix}[{i}]")
+        i += 1
+    return out
 
 
 def package_source_hash(root: str | Path | None = None) -> str:

@@ -113,7 +113,7 @@ from pythonfmu.enums import Fmi2Causality, Fmi2Initial, Fmi2Status, Fmi2Variabil
 from pythonfmu.variables import Boolean, Integer, Real, String
 
 from .. import __version__ as PANTOCAT_VERSION
-from . import package_source_hash
+from . import indexed_names, package_source_hash
 
 __all__ = [
     "PantocatSlave",
@@ -493,11 +493,7 @@ class PantocatSlave(Fmi2Slave):
 
     def names(self, base: str) -> list[str]:
         """FMI names ``base[1]..base[n]`` registered for a structured array."""
-        out, i = [], 1
-        while f"{base}[{i}]" in self.v:
-            out.append(f"{base}[{i}]")
-            i += 1
-        return out
+        return indexed_names(base, self.v)
 
     def array(self, base: str) -> np.ndarray:
         """Values of ``base[1]..base[n]`` as a float array."""
