@@ -517,23 +517,23 @@ def plot_dropper_waves(result, out_dir) -> list[str]:
             ax.plot(t, tab[f"{inc} at the drop (incident + reflected), {lab} [m/s]"], color=f"C{j}", lw=0.8,
                     ls="-" if inc == "CW" else ":", label=f"{inc}: {lab}")
     ax.set_title("FEM A, incident + reflected at the drop: the FE beams at each dt (Figs 4.17-4.18)", fontsize=9)
+    def exact_and_fe(ax, tab, exact_key, fe_key):  # the exact strings in black, each FE run coloured
+        t = 1e3 * tab["t [s]"]
+        ax.plot(t, tab[exact_key], "k", lw=1.6, label="exact strings")
+        for j, lab in enumerate(fe_labels):
+            ax.plot(t, tab[fe_key.format(lab)], color=f"C{j}", lw=0.8, label=lab)
+
     ax = axes[1, 0]
-    tab = result.tables["fem_b"]
-    t = 1e3 * tab["t [s]"]
-    ax.plot(t, tab["weighted sum a v_CW + (1 - a) v_MW (4.92), strings exact [m/s]"], "k", lw=1.6, label="exact strings")
-    for j, lab in enumerate(fe_labels):
-        ax.plot(t, tab[f"weighted sum (4.92), {lab} [m/s]"], color=f"C{j}", lw=0.8, label=lab)
+    exact_and_fe(ax, result.tables["fem_b"], "weighted sum a v_CW + (1 - a) v_MW (4.92), strings exact [m/s]",
+                 "weighted sum (4.92), {} [m/s]")
     b = s["fem_b"]
     ax.axvline(1e3 * b["first_echo_CW_s"], color="0.7", lw=0.6)
     ax.axvline(1e3 * b["first_echo_MW_s"], color="0.7", lw=0.6, ls="--")
     ax.set_title(f"FEM B: drop under a dropper ({b['drop_mass_kg']:.1f} kg), 5 m from the next one;\n"
                  f"a v_CW + (1 - a) v_MW at the drop, a = {b['a_4_91']:.4f} (eq. 4.92, Fig 4.19)", fontsize=9)
     ax = axes[1, 1]
-    tab = result.tables["steady_arm"]
-    t = 1e3 * tab["t [s]"]
-    ax.plot(t, tab["CW at the measuring point, strings exact [m/s]"], "k", lw=1.6, label="exact strings")
-    for j, lab in enumerate(fe_labels):
-        ax.plot(t, tab[f"CW at the measuring point, {lab} [m/s]"], color=f"C{j}", lw=0.8, label=lab)
+    exact_and_fe(ax, result.tables["steady_arm"], "CW at the measuring point, strings exact [m/s]",
+                 "CW at the measuring point, {} [m/s]")
     sa = s["steady_arm"]
     ax.set_title(f"heavy steady arm ({sa['mass_kg']:.2f} kg, {sa['stiffness_N_per_m']:g} N/m): drop of "
                  f"{sa['drop_mass_kg']:.1f} kg 15 m away,\nmeasured 5 m from the arm (Figs 4.15-4.16)", fontsize=9)
