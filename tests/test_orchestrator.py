@@ -539,3 +539,21 @@ def test_libcosim_runs_two_pantographs_like_the_orchestrator(built_fmus, catenar
     F_lc = np.array(res["values"])
     scale = np.max(np.abs(r.F_contact))
     assert np.max(np.abs(F_lc - r.F_contact[1:n_steps + 1])) / scale < 1e-6
+
+
+@fmu
+def test_interrupted_two_pantograph_run_keeps_the_statistics_it_can(built_fmus, catenary2_fmu, tmp_path):
+    """Stopped when the leading pantograph is inside the section but the trailing one is not yet:
+    the leading one's statistics and figures are written, the trailing one's reason is given."""
+    from pantocat.cli import write_outputs
+
+    sc = parse_scenario(_two_pantograph_data(), source="two", base_dir=SCENARIOS)
+    sim = Cosimulation(sc, built_fmus["Pantograph"], catenary2_fmu)
+    r = sim.run(progress=False, callback=lambda n, cs: cs.stop() if n == 200 else None)
+    assert r.interrupted and r.n_steps == 200
+    assert r.x[-1, 0] > sc.analysis.x_start > r.x[-1, 1]
+    s = write_outputs(r, sc, tmp_path / "out", plots=True)["summary"]
+    assert s["statistics"] is not None and s["statistics_error"] is None
+    p1, p2 = s["pantographs"]
+    assert p1["statistics"] == s["statistics"] and p2["statistics"] is None and "x_start" in p2["statistics_error"]
+    assert "contact_force_1.png" in s["files"] and "contact_force_2.png" not in s["files"]

@@ -147,19 +147,21 @@ def write_outputs(result, scenario, out_dir, plots: bool = True, extra: dict | N
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     result.to_csv(out / "timeseries.csv")
-    stats = filtered = None
-    stats_error = None
     K = getattr(result, "n_pantographs", 1)
-    all_stats, all_filtered = [], []
-    try:
-        for i in range(K):
+    # statistics per pantograph; one that has not crossed the section yet (an interrupted run)
+    # gets None and its reason, the others are kept
+    all_stats, all_filtered, errors = [], [], []
+    for i in range(K):
+        try:
             st, fi = analyse(result, scenario, i)
-            all_stats.append(st)
-            all_filtered.append(fi)
-        stats, filtered = all_stats[0], all_filtered[0]
-    except Exception as exc:  # noqa: BLE001 - e.g. an interrupted run shorter than the section
-        stats_error = str(exc)
-        all_stats = []
+            err = None
+        except Exception as exc:  # noqa: BLE001 - e.g. an interrupted run shorter than the section
+            st = fi = None
+            err = str(exc)
+        all_stats.append(st)
+        all_filtered.append(fi)
+        errors.append(err)
+    stats, filtered, stats_error = all_stats[0], all_filtered[0], errors[0]
     its = result.iterations[1:]
     summary = {
         "scenario": scenario.to_dict(),
@@ -184,7 +186,8 @@ def write_outputs(result, scenario, out_dir, plots: bool = True, extra: dict | N
         summary["pantographs"] = [
             {"index": i + 1, "role": "leading" if i == 0 else "trailing", "x0_m": x0,
              "behind_leading_m": scenario.run.x0 - x0,
-             "statistics": all_stats[i].to_dict() if all_stats else None}
+             "statistics": None if all_stats[i] is None else all_stats[i].to_dict(),
+             "statistics_error": errors[i]}
             for i, x0 in enumerate(scenario.run.x0s)]
     if extra:
         summary.update(extra)
@@ -195,11 +198,13 @@ def write_outputs(result, scenario, out_dir, plots: bool = True, extra: dict | N
             pngs = plotting.plot_all(result, stats, filtered, scenario, out)
         else:
             pngs = []
-            for i in range(K):
+            done = [i for i in range(K) if all_stats[i] is not None]
+            for i in done:
                 pngs += plotting.plot_all(result.pantograph(i), all_stats[i], all_filtered[i], scenario, out,
                                           label=f"pantograph {i + 1}", suffix=f"_{i + 1}", uplift=i == 0)
-            pngs.append(plotting.plot_pantographs([result.pantograph(i) for i in range(K)], all_stats,
-                                                  all_filtered, scenario, out / "contact_force_pantographs.png"))
+            pngs.append(plotting.plot_pantographs([result.pantograph(i) for i in done], [all_stats[i] for i in done],
+                                                  [all_filtered[i] for i in done], scenario,
+                                                  out / "contact_force_pantographs.png"))
         summary["files"] += [p.name for p in pngs]
     (out / "summary.json").write_text(json.dumps(summary, indent=2, allow_nan=False) + "\n", encoding="utf-8")
     return {"summary": summary, "stats": stats, "all_stats": all_stats}
@@ -252,7 +257,11 @@ def _cmd_run(args) -> int:
         else:
             for i, (st, x0) in enumerate(zip(res["all_stats"], scenario.run.x0s)):
                 role = "leading" if i == 0 else f"trailing, {scenario.run.x0 - x0:g} m behind"
-                print(format_statistics(st, scenario, f"pantograph {i + 1} ({role})") + "\n")
+                if st is None:
+                    err = res["summary"]["pantographs"][i]["statistics_error"]
+                    print(f"pantograph {i + 1} ({role}): no statistics: {err}\n", file=sys.stderr)
+                else:
+                    print(format_statistics(st, scenario, f"pantograph {i + 1} ({role})") + "\n")
     else:
         print(f"no statistics: {res['summary']['statistics_error']}", file=sys.stderr)
     if scenario.run.iterative and result.n_steps:
