@@ -42,15 +42,15 @@ def main(argv=None) -> int:
     path = args.scenario
 
     from bench_catenary import LowerBound, print_table
-    from build import build
+    from pantocat.cli import ensure_fmus
     from pantocat.catenary import CatenaryModel, load_description
     from pantocat.cosim import Cosimulation
     from pantocat.scenario import load_scenario
 
     repeat, chunk = args.repeat, 250
     sc = load_scenario(path)
-    if args.fmu_dir is None:
-        fmus = build()
+    if args.fmu_dir is None:  # as `pantocat run`: also the Catenary.fmu of several pantographs
+        fmus = ensure_fmus(None, sc)
     else:
         fmus = {name: args.fmu_dir / f"{name}.fmu" for name in ("Pantograph", "Catenary")}
     cfg = load_description(sc.catenary.config or None)
