@@ -421,7 +421,8 @@ def plot_reflection(result, out_dir) -> list[str]:
                     ax.set_xlabel("frequency f [Hz]")
             axes[row, 0].set_ylabel("coefficient magnitude [-]")
         axes[0, 2].legend(fontsize=7)
-        fig.suptitle("dropper parameter variations around the reinforced dropper (1 kg claws, k = 1e5 N/m): "
+        k = result.summary["dropper"]["k_N_per_m"]
+        fig.suptitle(f"dropper parameter variations around the reinforced dropper (1 kg claws, k = {k:g} N/m): "
                      "at 0 Hz only the tensions matter", fontsize=10)
         fig.tight_layout()
         paths.append(_save(fig, Path(out_dir) / "reflection_variations.png"))
