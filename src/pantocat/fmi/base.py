@@ -75,6 +75,15 @@ logged with status error, and turned into the safe result below.
 * state functions: a failure is logged; a broken state object restores
   nothing and fails the instance.
 
+Initialization mode
+-------------------
+Outputs are InitialUnknowns: a master may read them between
+``fmi2EnterInitializationMode`` and ``fmi2ExitInitializationMode`` (libcosim does,
+to pass the catenary's static wire height to the pantograph).  The first such read
+runs ``on_initialize`` for the parameters and inputs set so far (again if they
+change); ``exit_initialization_mode`` reuses that result when nothing changed since.
+A failure there leaves the start values and is reported, as usual, at exit.
+
 FMU state
 ---------
 ``_get_fmu_state`` returns ``{"vars": ..., "extra": self._state_extra(), ...}``
