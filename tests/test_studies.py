@@ -284,6 +284,7 @@ def test_dropper_wave_study_fe_matches_exact_strings_and_the_0Hz_coefficients(tm
         assert f["FE_strings_vs_exact_rms_over_V0"] < 0.01
         assert f["level_after_reflection_over_V0"] == pytest.approx(level, abs=2e-3)
         assert f["continuity_4_81_i_plus_r_minus_t_over_V0"] < 1e-9
+        assert f["FE_strings_continuity_4_81_i_plus_r_minus_t_over_V0"] < 0.02
     assert s["fem_b"]["FE_strings_vs_exact_rms_over_V0"] < 0.01
     assert s["fem_b"]["level_before_the_echoes_over_V0"] == pytest.approx(1.0, abs=0.01)
     sa = s["steady_arm"]

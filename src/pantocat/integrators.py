@@ -140,13 +140,24 @@ class Scheme:
         Where the principal roots are real (no oscillation left, very large ``Omega``) both
         are NaN.
         """
-        lam = np.linalg.eigvals(self.amplification_matrix(omega_dt))
-        lam = lam[np.abs(lam.imag) > 1e-14 * np.abs(lam)]
-        if lam.size == 0:
+        principal = self._principal_root(omega_dt)
+        if principal is None:
             return math.nan, math.nan
-        principal = lam[np.argmax(np.abs(lam))]
         arg = abs(float(np.angle(principal)))
         return -math.log(abs(principal)) / arg, omega_dt / arg - 1.0
+
+    def algorithmic_frequency(self, omega_dt: float) -> float:
+        """``Omega_bar = omega_bar dt``: the phase advance per step of the principal root
+        (NaN where the principal roots are real)."""
+        principal = self._principal_root(omega_dt)
+        return math.nan if principal is None else abs(float(np.angle(principal)))
+
+    def _principal_root(self, omega_dt: float):
+        """The principal eigenvalue of the amplification matrix: the larger of the complex pair
+        (the third, spurious root of HHT is real); None if no complex pair is left."""
+        lam = np.linalg.eigvals(self.amplification_matrix(omega_dt))
+        lam = lam[np.abs(lam.imag) > 1e-14 * np.abs(lam)]
+        return None if lam.size == 0 else lam[np.argmax(np.abs(lam))]
 
     @property
     def rho_infinity(self) -> float:

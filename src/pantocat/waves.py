@@ -231,22 +231,11 @@ def newmark_omega(omega, dt):
 
 def _algorithmic_frequency(w, dt, alpha):
     """omega_bar = arg(principal eigenvalue)/dt of one HHT-alpha step (beta = (1-alpha)^2/4,
-    gamma = 1/2 - alpha) on the undamped SDOF q'' + w^2 q = 0 (same recursion as
-    :class:`pantocat.integrators.Integrator`)."""
-    al = alpha
-    be, ga = (1.0 - al) ** 2 / 4.0, 0.5 - al
-    k = (w * dt) ** 2
-    s = 1.0 + (1.0 + al) * be * k
-    A = np.zeros((3, 3))
-    for j in range(3):  # state (q, dt v, dt^2 a)
-        q, v, a = np.eye(3)[j]
-        qs = q + v + (0.5 - be) * a
-        vs = v + (1.0 - ga) * a
-        a1 = (-(1.0 + al) * k * qs + al * k * q) / s
-        A[:, j] = (qs + be * a1, vs + ga * a1, a1)
-    lam = np.linalg.eigvals(A)
-    principal = lam[np.argmax(np.abs(lam.imag))]  # the complex pair; the spurious root is real
-    return abs(float(np.angle(principal))) / dt
+    gamma = 1/2 - alpha) on the undamped SDOF q'' + w^2 q = 0
+    (:meth:`pantocat.integrators.Scheme.algorithmic_frequency`)."""
+    from .integrators import Scheme
+
+    return Scheme.hht(alpha).algorithmic_frequency(w * dt) / dt
 
 
 def scheme_omega(omega, dt, alpha: float = 0.0):

@@ -327,6 +327,18 @@ class CatenaryModel:
             return Point(float(x), idx, N, z_static)
         return Point(float(x), idx, tuple(N[k] for k in keep), z_static)
 
+    def wire_point(self, x: float, wire: int) -> tuple[list[int], list[float]]:
+        """Reduced DOF indices and Hermite weights of position x on wire ``wire`` (0 contact,
+        1 messenger): a point load there is ``integ.step(idx, F * weights)``, a value
+        ``integ.combine(k, idx, weights)``.  Fixed DOFs are left out.  (The contact wire's
+        fast path with the static height is :meth:`point`.)"""
+        mesh = self.mesh
+        j, N, _ = mesh.shape(float(x))
+        idx = [int(self.red[mesh.dof(j, wire, 0)]), int(self.red[mesh.dof(j, wire, 1)]),
+               int(self.red[mesh.dof(j + 1, wire, 0)]), int(self.red[mesh.dof(j + 1, wire, 1)])]
+        keep = [(i, float(w)) for i, w in zip(idx, np.ravel(N)) if i >= 0]
+        return [i for i, _ in keep], [w for _, w in keep]
+
     def static_height(self, x) -> np.ndarray:
         """Static contact-wire height at x (array)."""
         j, N, _ = self.mesh.shape(x)

@@ -19,6 +19,7 @@ import numpy as np
 
 from .. import reflection
 from ..catenary import CatenaryModel, parse_description, reference_description
+from ..catenary.model import GRAVITY
 from .chapter2 import StudyResult
 
 
@@ -199,19 +200,23 @@ def fe_dropper_transmission(k=1e5, clamp=0.195, L=200.0, xd=100.0, xf=40.0, x1=7
 
 
 # ----------------------------------------------------------------------------- masts (§4.2.3, §4.3.4)
+def _reference_wires(beams: bool, messenger: bool = True) -> list[dict]:
+    """The reference contact (and messenger) wire as description tables with absorbing ends:
+    the reference EI (``beams``, dispersive) or EI = 1e-3 N m^2 (string-like, the analytic
+    models' hypothesis)."""
+    ref = reference_description()
+    pairs = [("contact", ref.contact)] + ([("messenger", ref.messenger)] if messenger else [])
+    return [{"role": role, "tension": w.tension, "mass_per_length": w.mass_per_length,
+             "EI": w.EI if beams else 1e-3, "end": "absorbing"} for role, w in pairs]
+
+
 def _mast_line(span, L, *, dropper=True, k_drop=1e5, m_drop=0.195, k_mast=5e5, k_sa=0.0, m_sa=0.0,
                beams=False, element_length=0.1):
     """FE line for the mast studies: two spans, the mast (messenger bracket ``k_mast``, steady arm
     ``k_sa``, ``m_sa`` on the contact wire) at x = ``span``, the last dropper of the left span
     far away and the first of the right span at ``L`` from the mast; absorbing ends, no gravity.
     Wire data of the reference catenary; EI of the reference (``beams``) or ~0 (strings)."""
-    ref = reference_description()
-    cw, mw = ref.contact, ref.messenger
-    wires = [{"role": "contact", "tension": cw.tension, "mass_per_length": cw.mass_per_length,
-              "EI": cw.EI if beams else 1e-3, "end": "absorbing"},
-             {"role": "messenger", "tension": mw.tension, "mass_per_length": mw.mass_per_length,
-              "EI": mw.EI if beams else 1e-3, "end": "absorbing"}]
-    data = {"layout": {"n_spans": 2, "span": float(span), "encumbrance": 1.2}, "wires": wires,
+    data = {"layout": {"n_spans": 2, "span": float(span), "encumbrance": 1.2}, "wires": _reference_wires(beams),
             "supports": {"steady_arm_stiffness": float(k_sa), "steady_arm_mass": float(m_sa),
                          "messenger_support_stiffness": float(k_mast), "messenger_support_mass": 0.0}}
     # a messenger needs a dropper per span: without the last dropper ("taken out", Fig 4.21) the
@@ -223,16 +228,6 @@ def _mast_line(span, L, *, dropper=True, k_drop=1e5, m_drop=0.195, k_mast=5e5, k
     return CatenaryModel(parse_description(data, "mast study line"), element_length=element_length, gravity=0.0)
 
 
-def _wire_point(model, x, wire):
-    """Reduced DOF indices and Hermite weights of the point x on wire ``wire`` (0 CW, 1 MW)."""
-    mesh = model.mesh
-    j, N, _ = mesh.shape(float(x))
-    idx = [int(model.red[mesh.dof(j, wire, 0)]), int(model.red[mesh.dof(j, wire, 1)]),
-           int(model.red[mesh.dof(j + 1, wire, 0)]), int(model.red[mesh.dof(j + 1, wire, 1)])]
-    keep = [(i, float(w)) for i, w in zip(idx, np.ravel(N)) if i >= 0]
-    return [i for i, _ in keep], [w for _, w in keep]
-
-
 def fe_step_run(model, loads, stations, F0, tau, t_end, dt, scheme="newmark", alpha=-0.1):
     """Velocities at ``stations`` [(x, wire)] after the ramped force steps ``loads`` [(x, wire, scale)].
 
@@ -240,8 +235,8 @@ def fe_step_run(model, loads, stations, F0, tau, t_end, dt, scheme="newmark", al
     ``wire`` (0 contact, 1 messenger).  Returns (t, V) with V of shape (n_steps + 1, n_stations).
     """
     sim = model.dynamics(dt, scheme=scheme, alpha=alpha)
-    pts = [_wire_point(model, x, w) for x, w, _ in loads]
-    obs = [_wire_point(model, x, w) for x, w in stations]
+    pts = [model.wire_point(x, w) for x, w, _ in loads]
+    obs = [model.wire_point(x, w) for x, w in stations]
     n = int(round(t_end / dt))
     V = np.zeros((n + 1, len(stations)))
     for k in range(1, n + 1):
@@ -251,26 +246,25 @@ def fe_step_run(model, loads, stations, F0, tau, t_end, dt, scheme="newmark", al
             idx += pi
             val += [scale * F * w for w in pw]
         sim.integ.step(idx, val)
-        v = sim.integ.v
-        V[k] = [sum(w * v[i] for i, w in zip(oi, ow)) for oi, ow in obs]
+        V[k] = [sim.integ.combine(1, oi, ow) for oi, ow in obs]
     return dt * np.arange(n + 1), V
 
 
-def _mast_network(span, L, x_p, *, dropper=True, k_drop=1e5, m_drop=0.195, k_mast=5e5, k_sa=0.0, m_sa=0.0,
-                  cw_nodes=()):
+def _mast_network(span, L, x_p, *, k_drop=1e5, m_drop=0.195, k_mast=5e5, k_sa=0.0, m_sa=0.0):
+    """The string network of :func:`_mast_line` around the mast (bracket and steady arm at
+    ``span``, the dropper at ``span + L``, the messenger node at ``span + x_p``)."""
     ref = reference_description()
     cw, mw = ref.contact, ref.messenger
     net = reflection.StringNetwork()
-    net.add_wire("c", cw.tension, cw.mass_per_length, sorted({span, span + L, *cw_nodes}))
-    net.add_wire("m", mw.tension, mw.mass_per_length, sorted({span, span + x_p, span + L}))
+    net.add_wire("c", cw.tension, cw.mass_per_length, [span, span + L])
+    net.add_wire("m", mw.tension, mw.mass_per_length, [span, span + x_p, span + L])
     net.add_ground("m", span, k_mast)
     net.add_ground("c", span, k_sa)
     if m_sa:
         net.add_mass("c", span, m_sa)
-    if dropper:
-        net.add_link("c", span + L, "m", span + L, k_drop)
-        net.add_mass("c", span + L, m_drop)
-        net.add_mass("m", span + L, m_drop)
+    net.add_link("c", span + L, "m", span + L, k_drop)
+    net.add_mass("c", span + L, m_drop)
+    net.add_mass("m", span + L, m_drop)
     return net
 
 
@@ -361,11 +355,10 @@ def mast_study(segment_length=4.5, measure_at=2.25, input_velocity=0.6, ramp=5e-
                              [(span + xp, 1), (span + xp, 0)], F1["MW"], ramp, t_end, dt_fine)
     refl = {"t [s]": t1}
     reflected = {}
-    for name, wire, Z, c, k, m in (("MW", "m", Zm, cm, mast_stiffness, 0.0),
-                                   ("CW", "c", Zc, cc, steady_arm_stiffness, steady_arm_mass)):
+    for name, wire, w_data, Z, c, k, m in (("MW", "m", mw, Zm, cm, mast_stiffness, 0.0),
+                                           ("CW", "c", cw, Zc, cc, steady_arm_stiffness, steady_arm_mass)):
         net = reflection.StringNetwork()
-        T = Z * c
-        net.add_wire(wire, T, Z / c, [span, span + xp, span + L])
+        net.add_wire(wire, w_data.tension, w_data.mass_per_length, [span, span + xp, span + L])
         net.add_ground(wire, span, k)
         if m:
             net.add_mass(wire, span, m)
@@ -390,7 +383,7 @@ def mast_study(segment_length=4.5, measure_at=2.25, input_velocity=0.6, ramp=5e-
     summary = {
         "impedance_N_s_per_m": {"contact": Zc, "messenger": Zm},
         "wave_speed_m_per_s": {"contact": cc, "messenger": cm},
-        "excitation": {"input_velocity_m_per_s": V0, "step_force_N": F0, "equivalent_dropped_mass_kg": F0 / 9.81,
+        "excitation": {"input_velocity_m_per_s": V0, "step_force_N": F0, "equivalent_dropped_mass_kg": F0 / GRAVITY,
                        "ramp_s": ramp, "under_dropper_at_m_from_mast": L, "measured_at_m_from_mast": xp},
         "coefficients_0Hz": {"R_mast": -1.0, "R_dropper_messenger": R_d0,
                              "round_trip_attenuation": abs(R_d0), "round_trip_time_s": 2 * L / cm},
@@ -421,20 +414,14 @@ def _drop_line(length, droppers=(), *, k_drop=1e5, m_claw=0.195, beams=False, el
     """FE line for the mass-drop experiments: one span of ``length`` (absorbing ends, no gravity)
     with linear droppers at ``droppers`` (x from the start), or a single contact wire of two spans
     whose middle support carries ``support = (k, m)`` (the steady arm of §4.3.1)."""
-    ref = reference_description()
-    cw, mw = ref.contact, ref.messenger
-
-    def wire(w, role):
-        return {"role": role, "tension": w.tension, "mass_per_length": w.mass_per_length,
-                "EI": w.EI if beams else 1e-3, "end": "absorbing"}
-
     if single_wire:
         k, m = support
-        data = {"layout": {"n_spans": 2, "span": 0.5 * float(length)}, "wires": [wire(cw, "contact")],
+        data = {"layout": {"n_spans": 2, "span": 0.5 * float(length)},
+                "wires": _reference_wires(beams, messenger=False),
                 "supports": {"steady_arm_stiffness": float(k), "steady_arm_mass": float(m)}}
     else:
         data = {"layout": {"n_spans": 1, "span": float(length), "encumbrance": 1.2},
-                "wires": [wire(cw, "contact"), wire(mw, "messenger")],
+                "wires": _reference_wires(beams),
                 "droppers": {"positions": [float(x) for x in droppers], "stiffness": float(k_drop),
                              "mass_per_length": 0.0, "clamp_mass_contact": float(m_claw),
                              "clamp_mass_messenger": float(m_claw), "tension_only": False},
@@ -474,7 +461,7 @@ def dropper_wave_study(input_velocity=0.6, distance=5.0, dropper_k=1e5, dropper_
     T = {"CW": cw.tension, "MW": mw.tension}
     mu = {"CW": cw.mass_per_length, "MW": mw.mass_per_length}
     V0, d = float(input_velocity), float(distance)
-    g = 9.81
+    g = GRAVITY
     a0 = Z["CW"] / (Z["CW"] + Z["MW"])  # eq. (4.91)
     length = 2.0 * (max(c.values()) * t_end + 3 * d + 10.0)
     xd = 0.5 * length  # the dropper (FEM A) / the drop point (FEM B)
@@ -547,6 +534,9 @@ def dropper_wave_study(input_velocity=0.6, distance=5.0, dropper_k=1e5, dropper_
             "R_0Hz": R0, "T_same_0Hz": 1 + R0, "T_other_0Hz": 1 + R0,
             "FE_strings_vs_exact_rms_over_V0": max(rms(a, b) for a, b in zip(fs, ex)),
             "continuity_4_81_i_plus_r_minus_t_over_V0": float(np.max(np.abs(ex[0][after] - ex[1][after])) / V0),
+            # the same in the FE line, where it is not built in (the junction is a mesh node)
+            "FE_strings_continuity_4_81_i_plus_r_minus_t_over_V0": float(np.max(np.abs(fs[0][after] - fs[1][after]))
+                                                                         / V0),
             "level_after_reflection_over_V0": float(np.mean(ex[0][after]) / V0),
         }
     summary["fem_a"] = fema
