@@ -890,16 +890,7 @@ class Cosimulation:
                 t_next = self.t0 + (n + 1) * self.dt
                 if self.iterative:
                     c_out, p_out, k = self._implicit_step(tn, F_cur)
-                elif K == 1:
-                    if self.coupling == "gauss-seidel":
-                        c_out = self._cat_step(tn, F_cur)
-                        p_out = self._pan_step(tn, c_out[0], c_out[1])
-                    else:  # jacobi: both from the values at t_n
-                        z_old, v_old = cat_rows[n][0], cat_rows[n][1]
-                        c_out = self._cat_step(tn, F_cur)
-                        p_out = self._pan_step(tn, z_old, v_old)
-                    k = 1
-                else:  # several pantographs: the same orderings, pantograph i at contact point i
+                else:  # gauss-seidel: the fresh wire state; jacobi: the one at t_n (pantograph i at point i)
                     w_old = cat_rows[n]
                     c_out = self._cat_step(tn, F_cur)
                     w = c_out if self.coupling == "gauss-seidel" else w_old

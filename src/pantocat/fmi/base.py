@@ -615,39 +615,9 @@ class PantocatSlave(Fmi2Slave):
     def enter_initialization_mode(self):
         self._initializing = True
 
-    def _non_output_key(self) -> tuple:
-        return tuple(self.v[name] for name, m in self._meta.items()
-                     if self.vars[m["vr"]].causality != Fmi2Causality.output)
-
-    def _prepare_initial_outputs(self) -> None:
-        """In initialization mode the outputs are InitialUnknowns (FMI 2.0 §3.2.3): a master
-        may read them before fmi2ExitInitializationMode, e.g. to hand the catenary's static wire
-        height to the pantograph (libcosim does).  Compute them from the current parameters and
-        inputs with ``on_initialize`` (once per set of values); exit_initialization_mode reuses
-        the result when nothing changed.  A failure here leaves the start values: the same
-        problem is reported, with its message, at fmi2ExitInitializationMode."""
-        if self._failed or self._pending:
-            return
-        key = self._non_output_key()
-        if key == self._initial_key:
-            return
-        try:
-            from ..errors import Problems
-
-            problems = Problems(source=f"{type(self).__name__} parameters")
-            self.validate(problems)
-            if problems:
-                return
-            self.on_initialize()
-            self._initial_key = key
-        except Exception:  # noqa: BLE001 - reported by exit_initialization_mode
-            self._initial_key = None
-
-    def exit_initialization_mode(self):
-        self._initializing = False
-        if self._failed:
-            self.log(f"{self.instance_name}: {self._failed}", Fmi2Status.error)
-            return
+    def _initialization_problems(self):
+        """Every reason the current parameters cannot be initialized (rejected values, values out
+        of range, the adapter's cross-checks), as :class:`pantocat.errors.Problems`."""
         from ..errors import Problems
 
         problems = Problems(source=f"{type(self).__name__} parameters")
@@ -661,6 +631,38 @@ class PantocatSlave(Fmi2Slave):
                 problems.add(name, msg)
         if not problems:
             self.validate(problems)
+        return problems
+
+    def _non_output_key(self) -> tuple:
+        return tuple(self.v[name] for name, m in self._meta.items()
+                     if self.vars[m["vr"]].causality != Fmi2Causality.output)
+
+    def _prepare_initial_outputs(self) -> None:
+        """In initialization mode the outputs are InitialUnknowns (FMI 2.0 §3.2.3): a master
+        may read them before fmi2ExitInitializationMode, e.g. to hand the catenary's static wire
+        height to the pantograph (libcosim does).  Compute them from the current parameters and
+        inputs with ``on_initialize`` (once per set of values); exit_initialization_mode reuses
+        the result when nothing changed.  A failure here leaves the start values: the same
+        problem is reported, with its message, at fmi2ExitInitializationMode."""
+        if self._failed:
+            return
+        key = self._non_output_key()
+        if key == self._initial_key:
+            return
+        try:
+            if self._initialization_problems():
+                return
+            self.on_initialize()
+            self._initial_key = key
+        except Exception:  # noqa: BLE001 - reported by exit_initialization_mode
+            self._initial_key = None
+
+    def exit_initialization_mode(self):
+        self._initializing = False
+        if self._failed:
+            self.log(f"{self.instance_name}: {self._failed}", Fmi2Status.error)
+            return
+        problems = self._initialization_problems()
         if problems:
             self._fail("initialization failed, " + "; ".join(problems.items)
                        + " -- every do_step will be discarded")
