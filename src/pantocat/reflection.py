@@ -66,7 +66,7 @@ def junction(omega, Z_a: float, m_a: float = 0.0, Z_b: float | None = None, m_b:
     w = np.atleast_1d(np.asarray(omega, dtype=float))
     iw = 1j * w
     if Z_b is None or (k == 0.0 and d == 0.0):
-        T_same = 2.0 * Z_a / (2.0 * Z_a + iw * m_a)
+        T_same = ground_support(w, Z_a, m=m_a)["T"]  # a lone claw: a node with nothing to ground
         zero = np.zeros_like(T_same)
         return {"R": T_same - 1.0, "T_same": T_same, "T_other": zero, "Z_drop": zero}
     with np.errstate(divide="ignore", invalid="ignore"):
@@ -115,7 +115,6 @@ def ground_support(omega, Z: float, k: float = 0.0, m: float = 0.0, d: float = 0
     T = 2.0 * Z / load
     if k > 0:
         T = np.where(pos, T, 0.0)  # 0 Hz: the spring holds the node
-    T = T.astype(complex)
     return {"R": T - 1.0, "T": T}
 
 
