@@ -285,3 +285,26 @@ def test_F_contact_uses_the_contact_law():
     mdl.initialize(0.0)
     mdl.step(1e-3, 0.001, 0.2)
     assert mdl.F_contact == contact_force(mdl.z_head, 0.001, mdl.v_head, 0.2, 3e5, 7.0)
+
+
+@pytest.mark.parametrize("contact", [True, False])
+@pytest.mark.parametrize("n_masses", [1, 3])
+def test_compiled_step_kernel_is_the_transition_product_bitwise(contact, n_masses):
+    """The per-step kernel (generated straight-line code with exact float literals) returns
+    exactly sum(map(mul, row, y)) over the rows of [Phi | Gamma0 ... | Gamma1 ...] (same terms,
+    same order), for random states and inputs, in contact and free, for N = 1 and 3."""
+    from operator import mul
+
+    ref = PantographParams.en50318()
+    params = ref if n_masses == 3 else PantographParams(m=[ref.m[-1]], k=[ref.k[-1]], d=[ref.d[-1]], F0=ref.F0)
+    m = PantographModel(params, kc=8e4, dc=12.0)
+    m.initialize(5.3)
+    rows = m._transition(1e-3, contact)
+    kernel = m._kernel(1e-3, contact)
+    assert m._kernel(1e-3, contact) is kernel  # cached
+    rng = np.random.default_rng(n_masses)
+    for _ in range(200):
+        y = (rng.standard_normal(len(rows[0])) * rng.choice([1e-6, 1.0, 1e3])).tolist()
+        assert kernel(*y) == [sum(map(mul, row, y)) for row in rows]
+    m.initialize(5.0)  # new anchor forces: new rows and kernels
+    assert m._kernel(1e-3, contact) is not kernel

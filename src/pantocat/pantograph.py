@@ -43,13 +43,14 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from operator import mul as _mul
 
 import numpy as np
 import scipy.linalg
 
 from .contact import DEFAULT_KC, contact_force
 from .errors import Problems, SolverError
+
+_INF = math.inf
 
 __all__ = [
     "PantographParams",
@@ -275,6 +276,7 @@ class PantographModel:
         self._en = en
         self._cache: dict[tuple[float, bool], tuple[np.ndarray, np.ndarray]] = {}
         self._trows: dict[tuple[float, bool], list] = {}
+        self._kernels: dict = {}  # (dt, contact) -> compiled step of the rows (_kernel)
         self.initialize(0.0)
 
     # ------------------------------------------------------------------ set-up
@@ -339,6 +341,32 @@ class PantographModel:
             self._trows[key] = rows
         return rows
 
+    def _kernel(self, dt: float, contact: bool):
+        """The step ``x+ = T y`` of :meth:`_transition` as one compiled function of the 2N + 5
+        numbers of ``y``, returning ``x+`` as a list (cached per (dt, contact state), cleared
+        with the rows).
+
+        Straight-line float arithmetic with the coefficients as exact literals (``repr`` of a
+        float round-trips), summed in the order of ``sum(map(mul, row, y))``: the same
+        results, bitwise (tested), in about 40 % of the time of that product, which runs
+        next to the catenary's step in every co-simulation step (measured, README
+        Performance).
+        """
+        key = (dt, contact)
+        fn = self._kernels.get(key)
+        if fn is None:
+            rows = self._transition(dt, contact)
+            args = [f"y{j}" for j in range(len(rows[0]))]
+            body = ",\n        ".join(" + ".join(f"{c!r} * {a}" for c, a in zip(row, args)) for row in rows)
+            src = f"def kernel({', '.join(args)}):\n    return [\n        {body}]\n"
+            ns: dict = {}
+            exec(compile(src, f"<pantograph step, dt={dt!r}, contact={contact}>", "exec"), ns)  # noqa: S102
+            fn = ns["kernel"]
+            if len(self._kernels) > 64:  # variable-step masters: keep the cache bounded
+                self._kernels.clear()
+            self._kernels[key] = fn
+        return fn
+
     def initialize(self, z_wire0: float, v_wire0: float = 0.0) -> None:
         """Put the pantograph in static equilibrium pressed with ``F0`` on a wire at ``z_wire0``.
 
@@ -373,7 +401,7 @@ class PantographModel:
         if not np.isclose(f, F0, rtol=1e-9, atol=1e-9 * max(1.0, abs(F0))):
             raise SolverError(f"static equilibrium gives contact force {f} N instead of F0 = {F0} N")
         self._g = g
-        self._trows = {}
+        self._trows, self._kernels = {}, {}
         self._x = [float(zi) for zi in z] + [0.0] * self._n  # state (z, v) as Python floats
         self._zw = zw
         self._vw = vw
@@ -389,8 +417,11 @@ class PantographModel:
         step; the step itself is exact for that input (class Notes).  Returns
         nothing; read :attr:`F_contact`, :attr:`z_head`, ... afterwards.
         """
-        if not (isinstance(dt, (int, float)) and dt > 0.0 and math.isfinite(dt)
-                and math.isfinite(z_wire) and math.isfinite(v_wire)):
+        try:  # comparisons, not calls: NaN fails them, a non-number raises (diagnosed below)
+            ok = 0.0 < dt < _INF and -_INF < z_wire < _INF and -_INF < v_wire < _INF
+        except (TypeError, ValueError):
+            ok = False
+        if not ok:
             p = Problems("PantographModel.step")
             dt = _check_scalar(p, "dt", dt, 0.0, True, "s")
             _check_scalar(p, "z_wire", z_wire, -np.inf, True, "m")
@@ -403,13 +434,16 @@ class PantographModel:
         else:  # linear from the previous (start-of-step) input to the new one
             u = (self._zw, self._vw, 1.0, (zw - self._zw) / dt, (vw - self._vw) / dt)
         n = self._n
-        # the 2N x (2N + 5) product in Python floats: for these few numbers it beats NumPy's
-        # call overhead, which runs cold next to a large FE catenary step (measured)
-        y = self._x + list(u)
-        xn = [sum(map(_mul, row, y)) for row in self._transition(dt, True)]
+        # the 2N x (2N + 5) product in Python floats (a compiled kernel of the rows): for these
+        # few numbers it beats NumPy's call overhead, which runs cold next to a large FE
+        # catenary step (measured)
+        kernels = self._kernels
+        fn = kernels.get((dt, True)) or self._kernel(dt, True)
+        xn = fn(*self._x, *u)
         contact = True
         if self.unilateral and self.kc * (xn[n - 1] - zw) + self.dc * (xn[2 * n - 1] - vw) < 0.0:
-            xn = [sum(map(_mul, row, y)) for row in self._transition(dt, False)]
+            fn = kernels.get((dt, False)) or self._kernel(dt, False)
+            xn = fn(*self._x, *u)
             contact = False
         if not math.isfinite(sum(xn)):
             raise SolverError(f"non-finite pantograph state at t = {self._t + dt} s")
@@ -484,7 +518,7 @@ class PantographModel:
         self._x = np.asarray(state["z"], dtype=float).tolist() + np.asarray(state["v"], dtype=float).tolist()
         g = np.array(state["g"], dtype=float)
         if not np.array_equal(g, self._g):
-            self._trows = {}
+            self._trows, self._kernels = {}, {}
         self._g = g
         self._zw = float(state["z_wire"])
         self._vw = float(state["v_wire"])
