@@ -110,6 +110,7 @@ import copy
 import functools
 import json
 import math
+import operator
 import traceback
 from pathlib import Path
 from typing import Any, Callable, Iterable, Sequence
@@ -372,7 +373,8 @@ class PantocatSlave(Fmi2Slave):
         self._checks: dict[str, Callable[[Any], str | None]] = {}
         self._pending: dict[str, str] = {}
         self._last: dict[int, Any] = {}
-        self._get_plans: dict[tuple, list] = {}  # see _get
+        self._get_plans: dict[tuple, Callable] = {}  # see _get
+        self._set_plans: dict[tuple, tuple] = {}  # see _set
         self._last_out: dict[tuple, list] = {}
         self._failed: str | None = None
         self._initialized = False
@@ -689,20 +691,21 @@ class PantocatSlave(Fmi2Slave):
             self.log(f"{self.instance_name}: do_step before exit_initialization_mode; "
                      "discarded", Fmi2Status.error)
             return False
-        if not (step_size > 0.0 and math.isfinite(step_size)):
+        t, h = float(current_time), float(step_size)
+        if not 0.0 < h < math.inf:  # (NaN fails the comparison)
             self.log(f"{self.instance_name}: communication step size {step_size!r} must be "
                      "positive; step discarded", Fmi2Status.error)
             return False
-        if self.check_communication_point:
-            tol = 1e-9 * max(1.0, abs(self._time), abs(current_time))
-            if abs(current_time - self._time) > tol:
+        d = t - self._time
+        if d and self.check_communication_point:  # (exactly equal: the usual case)
+            if abs(d) > 1e-9 * max(1.0, abs(self._time), abs(t)):
                 self.log(f"{self.instance_name}: unexpected communication point "
                          f"t={current_time!r}, expected t={self._time!r} (the end of the "
                          "previous step); step discarded (restore a state with "
                          "fmi2SetFMUstate to go back in time)", Fmi2Status.error)
                 return False
-        self.on_step(float(current_time), float(step_size))
-        self._time = float(current_time) + float(step_size)
+        self.on_step(t, h)
+        self._time = t + h
         return True
 
     def terminate(self):
@@ -727,16 +730,17 @@ class PantocatSlave(Fmi2Slave):
 
     def _get(self, vrs, cls, conv, getter_name):
         # Per-step path: a master reads the same list of variables every step, so the checked
-        # variable list is cached per (type, value references); the values are read through
-        # ``var.getter`` at call time (getters may be replaced at initialization).  Any failure
-        # falls back to the per-variable path below, which logs and returns the last good value.
+        # list is cached per (type, value references) as one ``operator.itemgetter`` over the
+        # value dict (every registered getter reads ``self.v[name]``, see _register): one C
+        # call for the whole list instead of a Python getter per variable.  Any failure falls
+        # back to the per-variable path below, which logs and returns the last good value.
         if self._initializing:  # outputs read in initialization mode: compute them first
             self._prepare_initial_outputs()
         key = (cls, tuple(vrs))
         plan = self._get_plans.get(key)
         if plan is not None:
             try:
-                out = [conv(var.getter()) for var in plan]
+                out = list(map(conv, plan(self.v)))
                 last_out = self._last_out
                 last_out.pop(key, None)  # keep the most recent read last (see _last_good)
                 last_out[key] = out
@@ -764,7 +768,9 @@ class PantocatSlave(Fmi2Slave):
             if len(self._get_plans) > 256:  # a master reading ever new lists: stay bounded
                 self._get_plans.clear()
                 self._last_out.clear()
-            self._get_plans.setdefault(key, [self.vars[vr] for vr in vrs])
+            names = [self.vars[vr].name for vr in vrs]
+            ig = operator.itemgetter(*names)
+            self._get_plans.setdefault(key, ig if len(names) > 1 else (lambda v, ig=ig: (ig(v),)))
             self._last_out.pop(key, None)
             self._last_out[key] = out
         return out
@@ -782,6 +788,20 @@ class PantocatSlave(Fmi2Slave):
         return self._get(vrs, String, str, "get_string")
 
     def _set(self, vrs, values, cls, setter_name):
+        # Per-step path: the inputs a master sets every step, cached per (type, value references)
+        # as their names and conversions once every variable passed the checks below (inputs
+        # only: parameters go through _set_value's range checks every time)
+        key = (cls, tuple(vrs))
+        plan = self._set_plans.get(key)
+        if plan is not None:
+            v = self.v
+            try:
+                for name, conv, value in zip(plan[0], plan[1], values):
+                    v[name] = conv(value)
+                return
+            except Exception:  # noqa: BLE001 - diagnosed (and logged) by the path below
+                pass
+        ok = True
         for vr, value in zip(vrs, values):
             try:
                 var = self.vars[vr]
@@ -790,8 +810,14 @@ class PantocatSlave(Fmi2Slave):
                                     f"of type {cls.__name__}")
                 var.setter(value)
             except Exception as exc:  # noqa: BLE001
+                ok = False
                 self.log(f"{self.instance_name}: {setter_name}({vr}) failed: {_describe(exc)}; "
                          "value ignored", Fmi2Status.error)
+        if ok and len(vrs) == len(values) and all(self.vars[vr].causality == Fmi2Causality.input for vr in vrs):
+            if len(self._set_plans) > 256:  # a master setting ever new lists: stay bounded
+                self._set_plans.clear()
+            names = [self.vars[vr].name for vr in vrs]
+            self._set_plans[key] = (names, [self._meta[name]["pytype"] for name in names])
 
     def set_real(self, vrs, values):
         self._set(vrs, values, Real, "set_real")
