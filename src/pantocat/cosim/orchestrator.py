@@ -139,6 +139,7 @@ the FMU's log; the steps computed before are in ``CosimError.result``.
 
 from __future__ import annotations
 
+import ctypes
 import math
 import shutil
 import signal
@@ -272,7 +273,10 @@ class FmuSlave:
         self._logger = logger
         self.fmu.instantiate(callbacks=cb, loggingOn=True)
         self._instantiated = True
-        self._doStep = self.fmu._functions["fmi2DoStep"]
+        self._doStep = _bare_function(self.fmu._functions["fmi2DoStep"])
+        self._component = ctypes.c_void_p(self.fmu.component)
+        self._dt_arg = (None, None)  # (dt, ctypes.c_double(dt)) of the last do_step
+        self._no_rollback = ctypes.c_int(1)  # noSetFMUStatePriorToCurrentPoint = fmi2True
 
     # -------------------------------------------------------------------- access
     def has(self, name: str) -> bool:
@@ -306,8 +310,10 @@ class FmuSlave:
         return RealPort(self, self.vr(names))
 
     def do_step(self, t: float, dt: float) -> None:
-        """fmi2DoStep through fmpy's loaded function (status checked here)."""
-        status = self._doStep(self.fmu.component, t, dt, 1)
+        """fmi2DoStep through fmpy's loaded function (:func:`_bare_function`; status checked here)."""
+        if self._dt_arg[0] != dt:
+            self._dt_arg = (dt, ctypes.c_double(dt))
+        status = self._doStep(self._component, ctypes.c_double(t), self._dt_arg[1], self._no_rollback)
         if status > 1:
             from fmpy.fmi1 import FMICallException
 
@@ -332,12 +338,25 @@ class FmuSlave:
             self._dir = None
 
 
-# ----------------------------------------------------------------------------- rigid wire
+def _bare_function(f):
+    """An FMI function fmpy loaded, as a ctypes function object without ``argtypes``.
+
+    fmpy declares the argument types, so ctypes converts every argument of every call.
+    The per-step calls (:class:`RealPort`, :meth:`FmuSlave.do_step`) pass ready ctypes
+    objects of exactly the FMI 2.0 C types instead (``c_void_p`` component, ``c_uint`` /
+    ``c_double`` arrays, ``c_size_t``, ``c_double``, ``c_int``): the same call without the
+    conversions, 4-7 us less per co-simulation step (measured, README Performance).  The
+    return value is the ``fmi2Status`` (an ``int``).
+    """
+    return ctypes.CFUNCTYPE(ctypes.c_int)(ctypes.cast(f, ctypes.c_void_p).value)
+
+
 class RealPort:
     """Set/get a fixed list of Real variables with preallocated ctypes buffers.
 
     The same FMI calls as fmpy's ``FMU2Slave.setReal``/``getReal`` (its loaded
-    functions, status checked), without rebuilding the argument arrays every step.
+    functions, status checked), without rebuilding or converting the arguments every step
+    (:func:`_bare_function`).
     """
 
     def __init__(self, slave: FmuSlave, vrs: list[int]):
@@ -346,22 +365,23 @@ class RealPort:
         self.n = len(vrs)
         self._vr = (fmi2ValueReference * self.n)(*vrs)
         self._buf = (fmi2Real * self.n)()
-        self._set = slave.fmu._functions["fmi2SetReal"]
-        self._get = slave.fmu._functions["fmi2GetReal"]
-        self._component = slave.fmu.component
+        self._nvr = ctypes.c_size_t(self.n)
+        self._set = _bare_function(slave.fmu._functions["fmi2SetReal"])
+        self._get = _bare_function(slave.fmu._functions["fmi2GetReal"])
+        self._component = slave._component
 
     def set(self, *values: float) -> None:
         buf = self._buf
         for i, v in enumerate(values):
             buf[i] = v
-        status = self._set(self._component, self._vr, self.n, buf)
+        status = self._set(self._component, self._vr, self._nvr, buf)
         if status > 1:
             from fmpy.fmi1 import FMICallException
 
             raise FMICallException(function="fmi2SetReal", status=status)
 
     def get(self) -> list[float]:
-        status = self._get(self._component, self._vr, self.n, self._buf)
+        status = self._get(self._component, self._vr, self._nvr, self._buf)
         if status > 1:
             from fmpy.fmi1 import FMICallException
 
@@ -369,6 +389,7 @@ class RealPort:
         return self._buf[:]
 
 
+# ----------------------------------------------------------------------------- rigid wire
 class RigidWire:
     """In-process stand-in for Catenary.fmu: a rigid wire at the static contact-wire height.
 
