@@ -189,8 +189,7 @@ class Catenary(PantocatSlave):
                 u = max(vals[:nu])
                 if u > v["uplift_max"]:
                     v["uplift_max"] = u
-            for name, val in zip(probes, vals[nu:]):
-                v[name] = val
+            v.update(zip(probes, vals[nu:]))
 
         return publish
 
