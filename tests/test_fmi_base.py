@@ -321,18 +321,22 @@ def test_foreign_pantocat_other_version_refuses_to_run(tmp_path, capfd):
 
 def test_many_instances_in_one_process(toy_fmu):
     """Regression: pythonfmu 0.7.0 drops one reference to the entry module's dict per
-    fmi2Instantiate; without build.py's balancing line the 2nd instance already fails."""
+    fmi2Instantiate; without build.py's balancing line the 2nd instance already fails.
+    The child leaves with os._exit once every instance is freed, like run_isolated: the
+    exit-time abort of pythonfmu's library destructor (docs/using_fmus.md, "Exit caveat")
+    comes after all FMI calls and is not what this test checks."""
     import subprocess
     import sys
 
     code = (
-        "import sys; from fmu_helpers import FmpyInstance\n"
+        "import os, sys; from fmu_helpers import FmpyInstance\n"
         "alive = [FmpyInstance(sys.argv[1], instance_name=f'k{i}') for i in range(5)]\n"
         "for i in range(40):\n"
         "    with FmpyInstance(sys.argv[1], instance_name=f's{i}') as inst:\n"
         "        inst.set(u=1.0); assert inst.step(0.01) == 0\n"
         "for inst in alive: assert inst.step(0.01) == 0; inst.close()\n"
-        "print('OK')\n"
+        "print('OK', flush=True)\n"
+        "os._exit(0)\n"
     )
     env = dict(os.environ, PYTHONPATH=str(TESTS))
     r = subprocess.run([sys.executable, "-c", code, str(toy_fmu)], capture_output=True, text=True,
