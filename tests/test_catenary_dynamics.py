@@ -49,13 +49,13 @@ def test_no_dropper_force_is_ever_negative_and_slack_is_exact(short_reference_mo
         assert np.allclose(links.z, np.maximum(0.0, -w), atol=1e-8 * links.T0.max())
         n_slack_steps += bool((T == 0).any())
     assert n_slack_steps > 100  # droppers near the force do slacken
-    # every branch of the slack solver ran: one link, two (closed form), three or more (LAPACK)
+    # every branch of the slack solver ran: one link, two (closed form), three or more (elimination)
     assert {1, 2} <= set_sizes and max(set_sizes) >= 3
 
 
 @pytest.mark.parametrize("near_rtol", [0.0, math.inf])
-def test_single_slack_test_near_and_far_paths_agree(short_reference_model, near_rtol):
-    """The single-slack acceptance test checks the links near j one by one and the others
+def test_slack_test_near_and_far_paths_agree(short_reference_model, near_rtol):
+    """The slack acceptance test checks the links near the slack ones one by one and the others
     through the bound max|H_ij|; with every link "near" (near_rtol = 0) or none (inf: the
     bound fails whenever H couples links, and the full BLAS check runs) the run is the same."""
     from pantocat.catenary.dropper import TensionOnlyLinks
@@ -87,6 +87,33 @@ def test_single_slack_test_near_and_far_paths_agree(short_reference_model, near_
         assert all(not nr for nr in links._near) and max(links._hfar) > 0.0
     assert links.total_iterations == ref_links.total_iterations
     np.testing.assert_allclose(z, z_ref, rtol=1e-12, atol=1e-9)
+
+
+def test_one_step_acceptance_is_the_active_set_iteration(short_reference_model):
+    """The slack step accepts the guess A = {w_lin < 0} exactly when the active-set iteration
+    would stop after its first iteration with the same set, and the small solver is
+    (I - H_AA)^-1 (-w_lin,A): random would-be tensions with 1 to 5 negative links, coupled H."""
+    sim = short_reference_model.dynamics(0.02)  # long step: neighbouring links coupled
+    links = sim.links
+    H = np.array(links._Hl)
+    rng = np.random.default_rng(3)
+    outcomes = set()
+    for trial in range(400):
+        m = 1 + trial % 5
+        c = int(rng.integers(m, links.nd - m))
+        A = sorted(set(range(c - m // 2, c - m // 2 + m)))  # neighbours: they interact
+        w_lin = rng.uniform(0.0, 60.0, links.nd) * rng.choice([0.02, 1.0], links.nd)
+        w_lin[A] = -rng.uniform(1.0, 300.0, len(A))
+        wl = w_lin.tolist()
+        zA = links._slack_solve(A, wl)
+        np.testing.assert_allclose(zA, np.linalg.solve(np.eye(m) - H[np.ix_(A, A)], -w_lin[A]), rtol=1e-11)
+        w_rest = float(np.delete(w_lin, A).min())
+        accepted = links._complementary(A, zA, wl, w_lin, w_rest)
+        assert wl == w_lin.tolist()  # the list is restored
+        active, _, iterations = links._active_set(w_lin, wl, list(A))
+        assert accepted == (iterations == 1 and list(active) == A)
+        outcomes.add(accepted)
+    assert outcomes == {True, False}  # both branches ran
 
 
 def test_underflow_guard_keeps_the_state_normal_and_changes_no_result(short_reference_model):

@@ -35,14 +35,13 @@ import math
 
 import numpy as np
 import scipy.sparse as sp
-from scipy.linalg import blas, lapack
+from scipy.linalg import blas
 
 from ..errors import SolverError
-from ..integrators import _csr_matvec
+from ..integrators import csr_matvec_of
 
 _daxpy = blas.daxpy
 _dcopy = blas.dcopy
-_dgesv = lapack.dgesv
 
 
 class TensionOnlyLinks:
@@ -57,7 +56,7 @@ class TensionOnlyLinks:
     """
 
     max_iterations = 100
-    #: links i with |H_ij| >= near_rtol |H_jj| are checked one by one in the single-slack test
+    #: links i with |H_ij| >= near_rtol |H_jj| are checked one by one in the slack test
     #: of link j, the others through the bound max|H_ij| (any value is exact; only speed differs)
     near_rtol = 1e-8
 
@@ -127,7 +126,7 @@ class TensionOnlyLinks:
         self._Hcols = [np.ascontiguousarray(H[:, j]) for j in range(nd)]  # for BLAS updates
         self._Hl = H.tolist()  # for scalar access (Python floats)
         # H[:, j] decays away from link j: its "near" links (|H_ij| >= near_rtol |H_jj|) and the
-        # largest |H_ij| over all the others, a rigorous bound for the single-slack test
+        # largest |H_ij| over all the others, a rigorous bound for the slack test (_complementary)
         self._near, self._hfar = [], []
         for j in range(nd):
             col = np.abs(H[:, j])
@@ -153,6 +152,7 @@ class TensionOnlyLinks:
             W = sp.csr_matrix((vals, (rows, colx)), shape=(nd, 4 * n))
             W.sum_duplicates()
             self._W.append(W)
+        self._W_matvec = [csr_matvec_of(W) for W in self._W]
         self._w = np.empty(nd)
 
     def add_previous(self, rhs: np.ndarray, alpha: float) -> None:
@@ -179,7 +179,7 @@ class TensionOnlyLinks:
         w_lin = self._w
         _dcopy(self.T0, w_lin)
         Xf = self._Xflat if X is self._X else X.reshape(-1)
-        _csr_matvec(self._W[parity], Xf, w_lin)  # would-be tensions of the linear step
+        self._W_matvec[parity](Xf, w_lin)  # would-be tensions of the linear step
         wl = w_lin.tolist()
         w_min = min(wl)
         if w_min >= 0.0:  # all taut (the usual step away from the pantograph)
@@ -187,64 +187,115 @@ class TensionOnlyLinks:
                 self._apply((), ())
             self.iterations = 0
             return
-        j = wl.index(w_min)
-        wl[j] = math.inf
-        m2 = min(wl)  # the least would-be tension of the other links (list scans run in C)
-        wl[j] = w_min
-        if m2 >= 0.0:
-            # the common slack step: one dropper.  z_j = -w_j / (1 - H_jj); accepted when no
-            # other link then turns slack, w_i = w_lin,i - z_j H_ij >= 0 (w_j = -z_j < 0 by
-            # construction).  Links far from j: w_i >= m2 - z_j max|H_ij| (rigorous bound);
-            # the few near ones are checked one by one.
-            zj = -w_min / (1.0 - self._Hl[j][j])
-            if m2 - zj * self._hfar[j] >= 0.0:
-                Hl = self._Hl
-                taut = all(wl[i] - zj * Hl[i][j] >= 0.0 for i in self._near[j])
-            else:
-                w = self._wbuf
-                _dcopy(w_lin, w)
-                _daxpy(self._Hcols[j], w, a=-zj)  # w = w_lin - z_j H[:, j]
-                w[j] = 0.0
-                taut = min(w.tolist()) >= 0.0
-            if taut:
-                self.iterations = 1
-                self.total_iterations += 1
-                self._apply((j,), (zj,), a_lin)
-                return
-        A = [i for i, wi in enumerate(wl) if wi < 0.0]
+        # the slack guess A = {w_lin < 0} and the least tension outside it, by list scans in C
+        # (min, index: one pair per slack link, usually one to three)
+        A, saved, w_rest = [], [], w_min
+        while w_rest < 0.0:
+            j = wl.index(w_rest)
+            A.append(j)
+            saved.append(w_rest)
+            wl[j] = math.inf
+            w_rest = min(wl)
+        for j, wj in zip(A, saved):
+            wl[j] = wj
+        if not A:  # NaN tensions: the integrator's finiteness check reports the step
+            return
+        if len(A) == 1:
+            zA = [-w_min / (1.0 - self._Hl[j][j])]  # z_j = -w_j / (1 - H_jj)
+        else:
+            A.sort()
+            zA = self._slack_solve(A, wl)
+        # One semi-smooth Newton step from the guess A (the usual outcome, always one
+        # iteration on the reference run), accepted when it is complementary: z_A > 0 and no
+        # other link turns slack.  Otherwise the active-set iteration (same first step).
+        if self._complementary(A, zA, wl, w_lin, w_rest):
+            self.iterations = 1
+            self.total_iterations += 1
+            self._apply(A, zA, a_lin)
+            return
         active, z_active, iterations = self._active_set(w_lin, wl, A)
         self.iterations = iterations
         self.total_iterations += iterations
         self._apply(active, z_active, a_lin)
+
+    def _slack_solve(self, A: list, wl: list) -> list:
+        """z_A of ``(I - H_AA) z_A = -w_lin,A`` for the slack guess A (Python floats).
+
+        Closed forms for one and two links, Gaussian elimination with partial pivoting
+        for more (a few links next to the pantograph: Python floats beat building NumPy
+        arrays next to the FE step, measured).  ``I - H_AA`` is nonsingular (an M-matrix-like
+        SPD block); a zero pivot raises :class:`SolverError`.
+        """
+        Hl = self._Hl
+        m = len(A)
+        if m == 1:
+            return [-wl[A[0]] / (1.0 - Hl[A[0]][A[0]])]
+        if m == 2:
+            i, j = A
+            a11, a12, a21, a22 = 1.0 - Hl[i][i], -Hl[i][j], -Hl[j][i], 1.0 - Hl[j][j]
+            det = a11 * a22 - a12 * a21
+            if det == 0.0:  # pragma: no cover - I - H_AA is an M-matrix-like SPD block
+                raise SolverError("dropper slack system singular (2 x 2 block)")
+            b0, b1 = -wl[i], -wl[j]
+            return [(b0 * a22 - a12 * b1) / det, (a11 * b1 - a21 * b0) / det]
+        M = [[(r == c) - Hl[r][c] for c in A] + [-wl[r]] for r in A]
+        for k in range(m):
+            p = max(range(k, m), key=lambda r: abs(M[r][k]))
+            if M[p][k] == 0.0:  # pragma: no cover - see above
+                raise SolverError(f"dropper slack system singular ({m} x {m} block)")
+            M[k], M[p] = M[p], M[k]
+            rk = M[k]
+            for r in range(k + 1, m):
+                f = M[r][k] / rk[k]
+                if f:
+                    rr = M[r]
+                    for c in range(k, m + 1):
+                        rr[c] -= f * rk[c]
+        z = [0.0] * m
+        for k in range(m - 1, -1, -1):
+            rk = M[k]
+            z[k] = (rk[m] - sum(rk[c] * z[c] for c in range(k + 1, m))) / rk[k]
+        return z
+
+    def _complementary(self, A: list, zA: list, wl: list, w_lin: np.ndarray, w_rest: float) -> bool:
+        """Whether the slack set A with corrections z_A solves the complementarity problem:
+        z_A > 0, and every other link stays taut, w_i = w_lin,i - sum_j z_j H_ij >= 0.
+
+        Links near a slack one (|H_ij| >= near_rtol |H_jj|) are checked one by one; for all
+        the others w_i >= w_rest - sum_j z_j max|H_ij| is a rigorous bound (``w_rest``: the
+        least w_lin outside A); only when that bound is not enough, w is formed (one BLAS
+        update per slack link).
+        """
+        if min(zA) <= 0.0:
+            return False
+        hfar, near, Hl = self._hfar, self._near, self._Hl
+        if w_rest - sum(z * hfar[j] for j, z in zip(A, zA)) >= 0.0:
+            if len(A) == 1:
+                j, zj = A[0], zA[0]
+                return all(wl[i] - zj * Hl[i][j] >= 0.0 for i in near[j])
+            in_A = set(A)
+            check = {i for j in A for i in near[j]} - in_A
+            return all(wl[i] - sum(z * Hl[i][j] for j, z in zip(A, zA)) >= 0.0 for i in check)
+        w = self._wbuf
+        _dcopy(w_lin, w)
+        for j, zj in zip(A, zA):
+            _daxpy(self._Hcols[j], w, a=-zj)  # w = w_lin - H[:, A] z_A
+        for j in A:
+            w[j] = 0.0
+        return min(w.tolist()) >= 0.0
 
     def _active_set(self, w_lin: np.ndarray, wl: list, A: list):
         """Active-set (semi-smooth Newton) iteration from the slack guess ``A``.
 
         Returns the slack links, their corrections z > 0 and the number of iterations.
         The sets are a few links next to the pantograph: the small dense system
-        ``(I - H_AA) z_A = -w_lin,A`` is formed from Python lists and solved by LAPACK
-        (closed form for one or two links); ``w = w_lin - H[:, A] z_A`` is |A| BLAS updates.
+        ``(I - H_AA) z_A = -w_lin,A`` is solved in Python floats (:meth:`_slack_solve`);
+        ``w = w_lin - H[:, A] z_A`` is |A| BLAS updates.
         """
-        Hl, Hcols, w = self._Hl, self._Hcols, self._wbuf
+        Hcols, w = self._Hcols, self._wbuf
         seen = set()
         for iteration in range(1, self.max_iterations + 1):
-            m = len(A)
-            b = [-wl[j] for j in A]
-            if m == 1:
-                zA = [b[0] / (1.0 - Hl[A[0]][A[0]])]
-            elif m == 2:
-                i, j = A
-                a11, a12, a21, a22 = 1.0 - Hl[i][i], -Hl[i][j], -Hl[j][i], 1.0 - Hl[j][j]
-                det = a11 * a22 - a12 * a21
-                if det == 0.0:  # pragma: no cover - I - H_AA is an M-matrix-like SPD block
-                    raise SolverError("dropper slack system singular (2 x 2 block)")
-                zA = [(b[0] * a22 - a12 * b[1]) / det, (a11 * b[1] - a21 * b[0]) / det]
-            else:
-                Mat = np.array([[(r == c) - Hl[r][c] for c in A] for r in A])
-                lu, piv, z, info = _dgesv(Mat, np.array(b), overwrite_a=1, overwrite_b=1)
-                if info != 0:  # pragma: no cover - I - H_AA is an M-matrix-like SPD block
-                    raise SolverError(f"dropper slack system singular (LAPACK dgesv info={info})")
-                zA = z.tolist()
+            zA = self._slack_solve(A, wl)
             _dcopy(w_lin, w)
             for j, zj in zip(A, zA):
                 _daxpy(Hcols[j], w, a=-zj)  # w = w_lin - H[:, A] z_A
@@ -273,8 +324,8 @@ class TensionOnlyLinks:
         for j, zj in zip(active, z_active):
             z[j] = zj
             lo, hi, col = self._P[j]
-            _daxpy(col, a_lin[lo:hi], hi - lo, f * zj)  # a -= (1+alpha) P_j z_j (in place on the view)
-        self._active = active
+            _daxpy(col, a_lin, hi - lo, f * zj, 0, 1, lo, 1)  # a[lo:hi] -= (1+alpha) P_j z_j (offset, no view)
+        self._active = tuple(active)
         self._z_active = tuple(z_active)
 
     def get_state(self) -> dict:
