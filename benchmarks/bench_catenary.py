@@ -49,21 +49,19 @@ class LowerBound:
     kernels as the step, without allocation or Python-level sparse dispatch)."""
 
     def __init__(self, sim):
-        from pantocat.integrators import _csr_matvec
-
         integ = sim.integ
-        self._matvec = _csr_matvec
-        self._KD, self._S = integ._KD, integ._S
+        self._matvec = integ._KD_matvec  # the step's own product ([K | D/mu], arrays bound)
+        self._S = integ._S
         self._w = np.random.default_rng(0).standard_normal(2 * integ.n)
         self._rhs = np.zeros(integ.n)
 
     def run(self, steps: int) -> float:
         """Wall time of ``steps`` bare steps [s]."""
-        matvec, KC, S, w, rhs = self._matvec, self._KD, self._S, self._w, self._rhs
+        matvec, S, w, rhs = self._matvec, self._S, self._w, self._rhs
         t0 = time.perf_counter()
         for _ in range(steps):
             rhs.fill(0.0)
-            matvec(KC, w, rhs)
+            matvec(w, rhs)
             S.solve_inplace(rhs)
         return time.perf_counter() - t0
 

@@ -39,6 +39,7 @@ not [K | C]: half the per-step product (see the class Notes).
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 
@@ -58,10 +59,19 @@ try:  # y += A x into a preallocated y (the public `A @ x` allocates; this is th
     def _csr_matvec(A, x, y):
         _sparsetools_csr_matvec(A.shape[0], A.shape[1], A.indptr, A.indices, A.data, x, y)
 
+    def csr_matvec_of(A):
+        """``f(x, y)``: y += A x for a fixed CSR matrix, its arrays bound once (the per-step
+        products: no attribute or property lookups per call)."""
+        return functools.partial(_sparsetools_csr_matvec, A.shape[0], A.shape[1], A.indptr, A.indices,
+                                 A.data)
+
 except ImportError:  # pragma: no cover - private SciPy API moved
 
     def _csr_matvec(A, x, y):
         y += A @ x
+
+    def csr_matvec_of(A):
+        return functools.partial(_csr_matvec, A)
 
 
 @dataclass(frozen=True)
@@ -399,8 +409,8 @@ class Integrator:
             S.eliminate_zeros()
             _, labels = connected_components(S, directed=False)
             probes = np.unique(labels, return_index=True)[1].tolist()  # first DOF of each
-            self._factor_cache[dt] = (BandedSPD(S, "iteration matrix S (3.60)"), KD, probes)
-        self._S, self._KD, self._finite_probe = self._factor_cache[dt]
+            self._factor_cache[dt] = (BandedSPD(S, "iteration matrix S (3.60)"), KD, probes, csr_matvec_of(KD))
+        self._S, self._KD, self._finite_probe, self._KD_matvec = self._factor_cache[dt]
         self._sigma = a0 / mu
         if self.dt is not None:
             self._t_at_dt = self.t
@@ -459,7 +469,7 @@ class Integrator:
         ru, rs = Y[1], Y[2]
         rhs = rr  # zero (cleared when it last held the acceleration, or at set-up)
         m = self._mv[3 if par == 0 else 0]  # the work row as a memoryview (scalar access)
-        _csr_matvec(self._KD, self._us, rhs)  # rhs = K u~ + D s / mu (class Notes)
+        self._KD_matvec(self._us, rhs)  # rhs = K u~ + D s / mu (class Notes)
         # external forces (1+al) f_{n+1} - al f_n, the sparse parts through a memoryview of the
         # work row (Python floats, no NumPy scalars)
         if f_idx is not None or (al and self._f_prev_idx):
@@ -482,7 +492,9 @@ class Integrator:
             _daxpy(rs, rhs, n, self._sigma)  # rhs := a_{n+1} of the linear step (+ sigma s, Notes)
         if self.nonlinear is not None:
             self.nonlinear.correct(Y, rhs, par)  # in place: slack-dropper correction
-        if not all(math.isfinite(m[i]) for i in self._finite_probe):  # NaN/Inf reach these (init)
+        # NaN/Inf reach these (set_dt); their sum is finite unless one is (or the state is
+        # beyond 1e308, a blow-up as well)
+        if not math.isfinite(sum(map(m.__getitem__, self._finite_probe))):
             raise SolverError(f"non-finite state at t = {self.t + self.dt:.6g} s")
         # correctors (3.53)/(3.64) on the stored rows, in place (u first: it uses the old s)
         gus, gua, gub, gsa, gsb = self._g
@@ -590,17 +602,17 @@ class Readout:
         A.sum_duplicates()
         if len(self._maps) > 8:  # a few step sizes at most; stay bounded
             self._maps.clear()
-        self._maps[key] = A
-        return A
+        self._maps[key] = matvec = csr_matvec_of(A)
+        return matvec
 
     def values(self) -> list[float]:
         """The read-outs for the current state (Python floats)."""
         integ = self._integ
         key = (integ.dt, integ._parity)
-        A = self._maps.get(key)
-        if A is None:
-            A = self._build(key)
+        matvec = self._maps.get(key)
+        if matvec is None:
+            matvec = self._build(key)
         out = self._out
         _dcopy(self._offset, out)
-        _csr_matvec(A, integ._Yflat, out)
+        matvec(integ._Yflat, out)
         return out.tolist()
