@@ -371,3 +371,25 @@ def test_repeated_reads_use_the_cached_plan_and_a_failing_getter_returns_the_las
     n_log = len(s.log_queue)
     s.get_integer([vr["y"]])  # wrong type: not hidden by the Real plan's cache
     assert any("not of type Integer" in str(m) for m in s.log_queue[n_log:])
+
+
+def test_per_step_set_path_writes_the_inputs_and_logs_a_bad_value():
+    """set_real's per-step path (the list set last time) stores float(value) like the inputs'
+    setters; a value that is no number falls back to the per-variable path, which logs it and
+    keeps the old value; a different list or a parameter goes through the checked path."""
+    from fmu_toy import Toy
+
+    s = Toy(instance_name="toy", resources=str(TESTS), visible=False)
+    s.setup_experiment(0.0)
+    vr = {v.name: v.value_reference for v in s.vars.values()}
+    s.enter_initialization_mode()
+    s.exit_initialization_mode()
+    s.set_real([vr["u"]], [1.0])  # checked path, builds the plan
+    s.set_real([vr["u"]], [2])  # per-step path
+    assert s.v["u"] == 2.0 and type(s.v["u"]) is float
+    n_log = len(s.log_queue)
+    s.set_real([vr["u"]], ["not a number"])
+    assert s.v["u"] == 2.0
+    assert any("set_real" in str(m) and "value ignored" in str(m) for m in s.log_queue[n_log:])
+    s.set_real([vr["u"], vr["u"]], [3.0])  # fewer values than references: zip semantics, no raise
+    assert s.v["u"] == 3.0

@@ -256,7 +256,25 @@ def _fallback_result(slave: "PantocatSlave", name: str, args: tuple) -> Any:
     return None
 
 
+def _caught(slave: "PantocatSlave", name: str, args: tuple, exc: BaseException) -> Any:
+    """What a guarded callback does with an exception: log it (``do_step`` and
+    ``exit_initialization_mode`` fail the instance) and return the safe fallback."""
+    try:
+        msg = _describe(exc)
+        if name == "do_step" or name == "exit_initialization_mode":
+            slave._fail(f"{name}: {msg}")
+        else:
+            slave.log(f"{slave.instance_name}: {name} failed: {msg}", Fmi2Status.error)
+            slave._debug_traceback()
+        return _fallback_result(slave, name, args)
+    except BaseException:  # pragma: no cover - last line of defence
+        return False if name == "do_step" else None
+
+
 def _guard(name: str, func: Callable) -> Callable:
+    """Wrap an FMI callback so that no exception reaches pythonfmu's C wrapper. A callback
+    marked ``_pantocat_guarded`` guards itself (the per-step ones: one Python frame less,
+    ``try`` / :func:`_caught` inline)."""
     if getattr(func, "_pantocat_guarded", False):
         return func
 
@@ -265,19 +283,15 @@ def _guard(name: str, func: Callable) -> Callable:
         try:
             return func(self, *args)
         except BaseException as exc:  # noqa: BLE001 - nothing may reach the C wrapper
-            try:
-                msg = _describe(exc)
-                if name == "do_step" or name == "exit_initialization_mode":
-                    self._fail(f"{name}: {msg}")
-                else:
-                    self.log(f"{self.instance_name}: {name} failed: {msg}", Fmi2Status.error)
-                    self._debug_traceback()
-                return _fallback_result(self, name, args)
-            except BaseException:  # pragma: no cover - last line of defence
-                return False if name == "do_step" else None
+            return _caught(self, name, args, exc)
 
     guarded._pantocat_guarded = True
     return guarded
+
+
+def _self_guarded(func: Callable) -> Callable:
+    func._pantocat_guarded = True
+    return func
 
 
 _STATIC_CALLBACKS = ("_fmu_state_to_bytes", "_fmu_state_from_bytes")
@@ -375,6 +389,9 @@ class PantocatSlave(Fmi2Slave):
         self._last: dict[int, Any] = {}
         self._get_plans: dict[tuple, Callable] = {}  # see _get
         self._set_plans: dict[tuple, tuple] = {}  # see _set
+        self._real_get: tuple = (None, None, ())  # (value references, plan, as tuple) read last
+        self._real_set: tuple = (None, None)  # (value references, names) set last (set_real)
+        self._last_read: tuple = ((), [])  # (value references, values) of the most recent read
         self._last_out: dict[tuple, list] = {}
         self._failed: str | None = None
         self._initialized = False
@@ -682,31 +699,35 @@ class PantocatSlave(Fmi2Slave):
     def on_step(self, t: float, h: float) -> None:  # pragma: no cover - abstract hook
         raise NotImplementedError(f"{type(self).__name__}.on_step")
 
+    @_self_guarded
     def do_step(self, current_time: float, step_size: float) -> bool:
-        if self._failed:
-            self.log(f"{self.instance_name}: step at t={current_time:.9g} discarded: "
-                     f"{self._failed}", Fmi2Status.error)
-            return False
-        if not self._initialized:
-            self.log(f"{self.instance_name}: do_step before exit_initialization_mode; "
-                     "discarded", Fmi2Status.error)
-            return False
-        t, h = float(current_time), float(step_size)
-        if not 0.0 < h < math.inf:  # (NaN fails the comparison)
-            self.log(f"{self.instance_name}: communication step size {step_size!r} must be "
-                     "positive; step discarded", Fmi2Status.error)
-            return False
-        d = t - self._time
-        if d and self.check_communication_point:  # (exactly equal: the usual case)
-            if abs(d) > 1e-9 * max(1.0, abs(self._time), abs(t)):
-                self.log(f"{self.instance_name}: unexpected communication point "
-                         f"t={current_time!r}, expected t={self._time!r} (the end of the "
-                         "previous step); step discarded (restore a state with "
-                         "fmi2SetFMUstate to go back in time)", Fmi2Status.error)
+        try:  # guarded inline (the per-step path: no wrapper frame)
+            if self._failed:
+                self.log(f"{self.instance_name}: step at t={current_time:.9g} discarded: "
+                         f"{self._failed}", Fmi2Status.error)
                 return False
-        self.on_step(t, h)
-        self._time = t + h
-        return True
+            if not self._initialized:
+                self.log(f"{self.instance_name}: do_step before exit_initialization_mode; "
+                         "discarded", Fmi2Status.error)
+                return False
+            t, h = float(current_time), float(step_size)
+            if not 0.0 < h < math.inf:  # (NaN fails the comparison)
+                self.log(f"{self.instance_name}: communication step size {step_size!r} must be "
+                         "positive; step discarded", Fmi2Status.error)
+                return False
+            d = t - self._time
+            if d and self.check_communication_point:  # (exactly equal: the usual case)
+                if abs(d) > 1e-9 * max(1.0, abs(self._time), abs(t)):
+                    self.log(f"{self.instance_name}: unexpected communication point "
+                             f"t={current_time!r}, expected t={self._time!r} (the end of the "
+                             "previous step); step discarded (restore a state with "
+                             "fmi2SetFMUstate to go back in time)", Fmi2Status.error)
+                    return False
+            self.on_step(t, h)
+            self._time = t + h
+            return True
+        except BaseException as exc:  # noqa: BLE001 - nothing may reach the C wrapper
+            return _caught(self, "do_step", (current_time, step_size), exc)
 
     def terminate(self):
         pass
@@ -716,6 +737,9 @@ class PantocatSlave(Fmi2Slave):
 
     # -------------------------------------------------------------- getters/setters
     def _last_good(self, vr: int, getter_name: str = "get_real") -> Any:
+        vrs, out = self._last_read  # the most recent read of all, then the earlier lists
+        if vr in vrs:
+            return out[vrs.index(vr)]
         for (_, vrs), out in reversed(self._last_out.items()):  # most recent read first
             if vr in vrs:
                 return out[vrs.index(vr)]
@@ -725,6 +749,7 @@ class PantocatSlave(Fmi2Slave):
 
     def _remember_all(self) -> None:
         self._last_out.clear()
+        self._last_read = ((), [])
         for name, m in self._meta.items():
             self._last[m["vr"]] = self.v[name]
 
@@ -737,13 +762,17 @@ class PantocatSlave(Fmi2Slave):
         if self._initializing:  # outputs read in initialization mode: compute them first
             self._prepare_initial_outputs()
         key = (cls, tuple(vrs))
+        last_vrs, last_values = self._last_read  # this read becomes the most recent one
+        if last_vrs:
+            self._last_out.pop((None, last_vrs), None)
+            self._last_out[(None, last_vrs)] = last_values
         plan = self._get_plans.get(key)
         if plan is not None:
             try:
                 out = list(map(conv, plan(self.v)))
-                last_out = self._last_out
-                last_out.pop(key, None)  # keep the most recent read last (see _last_good)
-                last_out[key] = out
+                self._last_read = (key[1], out)
+                if cls is Real:
+                    self._real_get = (list(vrs), plan, key[1])
                 return out
             except Exception:  # noqa: BLE001 - diagnosed by the per-variable path
                 pass
@@ -770,13 +799,28 @@ class PantocatSlave(Fmi2Slave):
                 self._last_out.clear()
             names = [self.vars[vr].name for vr in vrs]
             ig = operator.itemgetter(*names)
-            self._get_plans.setdefault(key, ig if len(names) > 1 else (lambda v, ig=ig: (ig(v),)))
-            self._last_out.pop(key, None)
-            self._last_out[key] = out
+            plan = self._get_plans.setdefault(key, ig if len(names) > 1 else (lambda v, ig=ig: (ig(v),)))
+            if cls is Real:
+                self._real_get = (list(vrs), plan, key[1])
+        self._last_read = (key[1], out)
         return out
 
+    @_self_guarded
     def get_real(self, vrs):
-        return self._get(vrs, Real, float, "get_real")
+        # The per-step path, guarded inline: the list read last time, read again.  The
+        # general path (_get) checks the list, builds the plan and keeps the last-good values.
+        try:
+            last = self._real_get
+            if vrs == last[0] and not self._initializing:
+                out = list(map(float, last[1](self.v)))
+                self._last_read = (last[2], out)
+                return out
+        except BaseException:  # noqa: BLE001 - a failed fast read: the general path diagnoses it
+            pass
+        try:
+            return self._get(vrs, Real, float, "get_real")
+        except BaseException as exc:  # noqa: BLE001 - nothing may reach the C wrapper
+            return _caught(self, "get_real", (vrs,), exc)
 
     def get_integer(self, vrs):
         return self._get(vrs, Integer, int, "get_integer")
@@ -798,6 +842,8 @@ class PantocatSlave(Fmi2Slave):
             try:
                 for name, conv, value in zip(plan[0], plan[1], values):
                     v[name] = conv(value)
+                if cls is Real and len(values) == len(vrs):
+                    self._real_set = (list(vrs), plan[0])
                 return
             except Exception:  # noqa: BLE001 - diagnosed (and logged) by the path below
                 pass
@@ -819,8 +865,23 @@ class PantocatSlave(Fmi2Slave):
             names = [self.vars[vr].name for vr in vrs]
             self._set_plans[key] = (names, [self._meta[name]["pytype"] for name in names])
 
+    @_self_guarded
     def set_real(self, vrs, values):
-        self._set(vrs, values, Real, "set_real")
+        # The per-step path, guarded inline: the inputs set last time (Real inputs store
+        # float(value), as their setter), else the general path (_set)
+        try:
+            last = self._real_set
+            if vrs == last[0] and len(values) == len(vrs):
+                v = self.v
+                for name, value in zip(last[1], values):
+                    v[name] = float(value)
+                return None
+        except BaseException:  # noqa: BLE001 - a failed fast write: the general path logs it
+            pass
+        try:
+            return self._set(vrs, values, Real, "set_real")
+        except BaseException as exc:  # noqa: BLE001 - nothing may reach the C wrapper
+            return _caught(self, "set_real", (vrs, values), exc)
 
     def set_integer(self, vrs, values):
         self._set(vrs, values, Integer, "set_integer")

@@ -128,7 +128,6 @@ class Catenary(PantocatSlave):
                     description="largest contact-wire uplift so far at the analysed supports")
         self.model = None
         self.sim = None
-        self._step1 = None  # the single-pantograph step (built at initialization)
         self._stop_time = None
 
     def setup_experiment(self, start_time, stop_time=None, tolerance=None):
@@ -176,7 +175,8 @@ class Catenary(PantocatSlave):
         self._lo, self._hi = lo, hi
         self._publish_fixed = self._fixed_outputs()
         self._publish([self.v[name] for name in self._x0n])
-        self._step1 = self._single_step() if self.n_pantographs == 1 else None
+        if self.n_pantographs == 1:  # the per-step path, bound as an instance attribute
+            self.on_step = self._single_step()
 
     def _fixed_outputs(self):
         """The outputs at fixed places (support uplifts -> uplift_max, probes) as one closure
@@ -202,8 +202,11 @@ class Catenary(PantocatSlave):
         x0n, Fn, xn, zn, vn = self._x0n[0], self._Fn[0], self._xn[0], self._zn[0], self._vn[0]
         lo, hi, start = self._lo, self._hi, self._start_time
         check, publish = self._check_on_line, self._publish_fixed
+        integ, isclose = sim.integ, math.isclose
 
         def step(t, h):
+            if h != integ.dt and not isclose(integ.dt, h, rel_tol=1e-12, abs_tol=0.0):
+                sim.set_dt(h)
             x = v[x0n] + v["speed"] * (t + h - start)
             if not lo <= x <= hi:
                 check(0, x, t + h)
@@ -220,8 +223,6 @@ class Catenary(PantocatSlave):
         sim = self.sim
         if h != sim.integ.dt and not math.isclose(sim.integ.dt, h, rel_tol=1e-12, abs_tol=0.0):
             sim.set_dt(h)
-        if self._step1 is not None:  # one pantograph
-            return self._step1(t, h)
         dx = v["speed"] * (t + h - self._start_time)
         xs = [v[name] + dx for name in self._x0n]
         for i, x in enumerate(xs):

@@ -127,7 +127,7 @@ class Pantograph(PantocatSlave):
                                      input_hold=self.v["input_hold"])
         self.model.initialize(self.v["z_wire"], self.v["v_wire"])
         self._publish()
-        self._step = self._fast_step()
+        self.on_step = self._fast_step()  # the per-step path, bound as an instance attribute
 
     def _fast_step(self):
         """``on_step`` as one closure over the model and the value dict (bound once: next to
@@ -145,8 +145,10 @@ class Pantograph(PantocatSlave):
 
         return on_step
 
-    def on_step(self, t, h):
-        self._step(t, h)
+    def on_step(self, t, h):  # the general form of _fast_step (which replaces it per instance)
+        v = self.v
+        self.model.step(h, v["z_wire"], v["v_wire"])
+        self._publish()
 
     def _publish(self):
         m = self.model
