@@ -56,9 +56,6 @@ _dcopy = blas.dcopy
 try:  # y += A x into a preallocated y (the public `A @ x` allocates; this is the hot loop)
     from scipy.sparse._sparsetools import csr_matvec as _sparsetools_csr_matvec
 
-    def _csr_matvec(A, x, y):
-        _sparsetools_csr_matvec(A.shape[0], A.shape[1], A.indptr, A.indices, A.data, x, y)
-
     def csr_matvec_of(A):
         """``f(x, y)``: y += A x for a fixed CSR matrix, its arrays bound once (the per-step
         products: no attribute or property lookups per call)."""
@@ -67,11 +64,11 @@ try:  # y += A x into a preallocated y (the public `A @ x` allocates; this is th
 
 except ImportError:  # pragma: no cover - private SciPy API moved
 
-    def _csr_matvec(A, x, y):
-        y += A @ x
-
     def csr_matvec_of(A):
-        return functools.partial(_csr_matvec, A)
+        def matvec(x, y):
+            y += A @ x
+
+        return matvec
 
 
 @dataclass(frozen=True)

@@ -356,6 +356,8 @@ class PantographModel:
         fn = self._kernels.get(key)
         if fn is None:
             rows = self._transition(dt, contact)
+            if not all(math.isfinite(c) for row in rows for c in row):  # (literals must be numbers)
+                raise SolverError(f"non-finite pantograph transition matrix for dt = {dt!r} s")
             args = [f"y{j}" for j in range(len(rows[0]))]
             body = ",\n        ".join(" + ".join(f"{c!r} * {a}" for c, a in zip(row, args)) for row in rows)
             src = f"def kernel({', '.join(args)}):\n    return [\n        {body}]\n"

@@ -200,11 +200,8 @@ class TensionOnlyLinks:
             wl[j] = wj
         if not A:  # NaN tensions: the integrator's finiteness check reports the step
             return
-        if len(A) == 1:
-            zA = [-w_min / (1.0 - self._Hl[j][j])]  # z_j = -w_j / (1 - H_jj)
-        else:
-            A.sort()
-            zA = self._slack_solve(A, wl)
+        A.sort()
+        zA = self._slack_solve(A, wl)
         # One semi-smooth Newton step from the guess A (the usual outcome, always one
         # iteration on the reference run), accepted when it is complementary: z_A > 0 and no
         # other link turns slack.  Otherwise the active-set iteration (same first step).

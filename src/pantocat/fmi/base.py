@@ -817,10 +817,11 @@ class PantocatSlave(Fmi2Slave):
                 return out
         except BaseException:  # noqa: BLE001 - a failed fast read: the general path diagnoses it
             pass
-        try:
-            return self._get(vrs, Real, float, "get_real")
-        except BaseException as exc:  # noqa: BLE001 - nothing may reach the C wrapper
-            return _caught(self, "get_real", (vrs,), exc)
+        return self._checked_get_real(vrs)
+
+    #: the general paths of the two self-guarded per-step callbacks, guarded as callbacks
+    _checked_get_real = _guard("get_real", lambda self, vrs: self._get(vrs, Real, float, "get_real"))
+    _checked_set_real = _guard("set_real", lambda self, vrs, values: self._set(vrs, values, Real, "set_real"))
 
     def get_integer(self, vrs):
         return self._get(vrs, Integer, int, "get_integer")
@@ -878,10 +879,7 @@ class PantocatSlave(Fmi2Slave):
                 return None
         except BaseException:  # noqa: BLE001 - a failed fast write: the general path logs it
             pass
-        try:
-            return self._set(vrs, values, Real, "set_real")
-        except BaseException as exc:  # noqa: BLE001 - nothing may reach the C wrapper
-            return _caught(self, "set_real", (vrs, values), exc)
+        return self._checked_set_real(vrs, values)
 
     def set_integer(self, vrs, values):
         self._set(vrs, values, Integer, "set_integer")

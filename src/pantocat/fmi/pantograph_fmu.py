@@ -127,25 +127,8 @@ class Pantograph(PantocatSlave):
                                      input_hold=self.v["input_hold"])
         self.model.initialize(self.v["z_wire"], self.v["v_wire"])
         self._publish()
-        self.on_step = self._fast_step()  # the per-step path, bound as an instance attribute
 
-    def _fast_step(self):
-        """``on_step`` as one closure over the model and the value dict (bound once: next to
-        the catenary's step every lookup runs cold, measured); same operations as
-        ``model.step`` + :meth:`_publish`."""
-        v, m = self.v, self.model
-        step = m.step
-
-        def on_step(t, h):
-            step(h, v["z_wire"], v["v_wire"])
-            v["F_contact"] = float(m.F_contact)
-            v["z_head"] = m.z_head
-            v["v_head"] = m.v_head
-            v["n_loss"] = m.n_loss
-
-        return on_step
-
-    def on_step(self, t, h):  # the general form of _fast_step (which replaces it per instance)
+    def on_step(self, t, h):
         v = self.v
         self.model.step(h, v["z_wire"], v["v_wire"])
         self._publish()
