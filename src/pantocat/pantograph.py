@@ -275,7 +275,6 @@ class PantographModel:
         en[-1] = 1.0
         self._en = en
         self._cache: dict[tuple[float, bool], tuple[np.ndarray, np.ndarray]] = {}
-        self._trows: dict[tuple[float, bool], list] = {}
         self._kernels: dict = {}  # (dt, contact) -> compiled step of the rows (_kernel)
         self.initialize(0.0)
 
@@ -327,24 +326,16 @@ class PantographModel:
     def _transition(self, dt: float, contact: bool) -> list:
         """``[Phi | Gamma0[:, :2] | Gamma0[:, 2:] g | Gamma1[:, :2]]``: one product per step.
 
-        As a list of rows of Python floats (the step runs in floats, see :meth:`step`),
-        cached per (dt, contact state); cleared when the anchor forces ``g`` change
-        (initialize, set_state).
+        As a list of rows of Python floats (the step runs in floats, see :meth:`step`); the
+        step uses it compiled (:meth:`_kernel`, cached per (dt, contact state) and cleared
+        when the anchor forces ``g`` change: initialize, set_state).
         """
-        key = (dt, contact)
-        rows = self._trows.get(key)
-        if rows is None:
-            phi, gam0, gam1 = self._discrete(dt, contact)
-            rows = np.hstack([phi, gam0[:, :2], (gam0[:, 2:] @ self._g)[:, None], gam1[:, :2]]).tolist()
-            if len(self._trows) > 64:  # variable-step masters: keep the cache bounded
-                self._trows.clear()
-            self._trows[key] = rows
-        return rows
+        phi, gam0, gam1 = self._discrete(dt, contact)
+        return np.hstack([phi, gam0[:, :2], (gam0[:, 2:] @ self._g)[:, None], gam1[:, :2]]).tolist()
 
     def _kernel(self, dt: float, contact: bool):
         """The step ``x+ = T y`` of :meth:`_transition` as one compiled function of the 2N + 5
-        numbers of ``y``, returning ``x+`` as a list (cached per (dt, contact state), cleared
-        with the rows).
+        numbers of ``y``, returning ``x+`` as a list (cached per (dt, contact state)).
 
         Straight-line float arithmetic with the coefficients as exact literals (``repr`` of a
         float round-trips), summed in the order of ``sum(map(mul, row, y))``: the same
@@ -403,7 +394,7 @@ class PantographModel:
         if not np.isclose(f, F0, rtol=1e-9, atol=1e-9 * max(1.0, abs(F0))):
             raise SolverError(f"static equilibrium gives contact force {f} N instead of F0 = {F0} N")
         self._g = g
-        self._trows, self._kernels = {}, {}
+        self._kernels = {}
         self._x = [float(zi) for zi in z] + [0.0] * self._n  # state (z, v) as Python floats
         self._zw = zw
         self._vw = vw
@@ -520,7 +511,7 @@ class PantographModel:
         self._x = np.asarray(state["z"], dtype=float).tolist() + np.asarray(state["v"], dtype=float).tolist()
         g = np.array(state["g"], dtype=float)
         if not np.array_equal(g, self._g):
-            self._trows, self._kernels = {}, {}
+            self._kernels = {}
         self._g = g
         self._zw = float(state["z_wire"])
         self._vw = float(state["v_wire"])

@@ -392,7 +392,7 @@ class PantocatSlave(Fmi2Slave):
         self._real_get: tuple = (None, None, ())  # (value references, plan, as tuple) read last
         self._real_set: tuple = (None, None)  # (value references, names) set last (set_real)
         self._last_read: tuple = ((), [])  # (value references, values) of the most recent read
-        self._last_out: dict[tuple, list] = {}
+        self._last_out: dict[tuple, list] = {}  # value references -> values of earlier reads
         self._failed: str | None = None
         self._initialized = False
         self._initializing = False  # between fmi2EnterInitializationMode and fmi2ExitInitializationMode
@@ -740,7 +740,7 @@ class PantocatSlave(Fmi2Slave):
         vrs, out = self._last_read  # the most recent read of all, then the earlier lists
         if vr in vrs:
             return out[vrs.index(vr)]
-        for (_, vrs), out in reversed(self._last_out.items()):  # most recent read first
+        for vrs, out in reversed(self._last_out.items()):  # the earlier lists, most recent first
             if vr in vrs:
                 return out[vrs.index(vr)]
         if vr in self._last:
@@ -764,8 +764,8 @@ class PantocatSlave(Fmi2Slave):
         key = (cls, tuple(vrs))
         last_vrs, last_values = self._last_read  # this read becomes the most recent one
         if last_vrs:
-            self._last_out.pop((None, last_vrs), None)
-            self._last_out[(None, last_vrs)] = last_values
+            self._last_out.pop(last_vrs, None)
+            self._last_out[last_vrs] = last_values
         plan = self._get_plans.get(key)
         if plan is not None:
             try:
