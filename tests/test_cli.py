@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import os
 import subprocess
 import sys
 from pathlib import Path
@@ -81,12 +82,34 @@ def test_bad_scenario_exit_2_clean_message(tmp_path, capsys):
 
 def test_console_script_bad_scenario_no_traceback(tmp_path):
     scen = write(tmp_path, "[run]\nspeed_kmh = 'fast'\n")
-    exe = Path(sys.executable).with_name("pantocat")
-    cmd = [str(exe)] if exe.is_file() else [sys.executable, "-m", "pantocat.cli"]
-    proc = subprocess.run(cmd + ["run", str(scen)], capture_output=True, text=True, timeout=120)
+    proc = subprocess.run(_console_command() + ["run", str(scen)], capture_output=True, text=True, timeout=120)
     assert proc.returncode == 2
     assert "run.speed_kmh: must be a number" in proc.stderr
     assert "Traceback" not in proc.stderr
+
+
+def _console_command():
+    exe = Path(sys.executable).with_name("pantocat")
+    return [str(exe)] if exe.is_file() else [sys.executable, "-m", "pantocat.cli"]
+
+
+@pytest.mark.fmu
+def test_console_script_run_exits_0_with_all_output_piped(tmp_path, built_fmus):
+    """The console script leaves with os._exit (cli.console: pythonfmu's exit-time abort):
+    its exit code is main's, and everything it printed into a pipe arrives (flushed)."""
+    scen = write(tmp_path, SHORT.replace("plots = true", "plots = false"))
+    out = tmp_path / "out"
+    proc = subprocess.run(_console_command() + ["run", str(scen), "--out", str(out), "--no-progress",
+                                                "--fmu-dir", str(built_fmus["Pantograph"].parent)],
+                          capture_output=True, text=True, timeout=600,
+                          env={k: v for k, v in os.environ.items() if k != "PYTHONUNBUFFERED"})  # buffered pipe
+    assert proc.returncode == 0, proc.stderr
+    assert "Fm (mean)" in proc.stdout and "Fm - 3 sigma" in proc.stdout
+    assert f"results in {out}" in proc.stdout.rstrip().splitlines()[-1], proc.stdout[-500:]
+    assert json.loads((out / "summary.json").read_text())["run"]["complete"]
+    bad = subprocess.run(_console_command() + ["run", str(tmp_path / "missing.toml")],
+                         capture_output=True, text=True, timeout=120)
+    assert bad.returncode == 2 and "file not found" in bad.stderr
 
 
 def test_usage_errors_exit_2(capsys):

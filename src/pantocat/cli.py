@@ -24,7 +24,7 @@ import sys
 import time
 from pathlib import Path
 
-__all__ = ["main", "ensure_fmus", "find_build_script", "write_outputs", "format_statistics"]
+__all__ = ["main", "console", "ensure_fmus", "find_build_script", "write_outputs", "format_statistics"]
 
 #: package dir -> src -> repository root (a checkout or an editable install)
 _PACKAGE_DIR = Path(__file__).resolve().parent
@@ -368,5 +368,29 @@ def main(argv=None) -> int:
     return args.func(args)
 
 
+def console() -> None:
+    """The ``pantocat`` console script: :func:`main`, then leave the process with its code.
+
+    A process that has loaded a pythonfmu FMU can abort in its exit-time destructors
+    (pythonfmu 0.7.0's library destructor reads freed memory; docs/using_fmus.md, "Exit
+    caveat"), after every result is written: a rare run would end with code 134 instead
+    of 0.  The script therefore runs the Python exit handlers (``atexit``: logging,
+    matplotlib's), flushes its output and leaves with ``os._exit`` once :func:`main` has
+    returned.  Every FMU is freed and every result file closed by then (the orchestrator
+    closes them in ``finally``); only the interpreter's finalization and the C libraries'
+    destructors are skipped.  :func:`main` itself, called from Python, returns normally.
+    """
+    import atexit
+
+    code = main()
+    try:
+        atexit._run_exitfuncs()  # CPython: the registered handlers, in reverse order
+        sys.stdout.flush()
+        sys.stderr.flush()
+    except BaseException:  # a broken pipe or a failing handler: not a success  # noqa: BLE001
+        code = code or 1
+    os._exit(code)
+
+
 if __name__ == "__main__":
-    sys.exit(main())
+    console()
