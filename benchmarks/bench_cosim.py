@@ -14,7 +14,7 @@ step callback; its time is taken out of the co-simulation's), so that slow phase
 this shared VM hit both alike.
 
 Printed: steps, wall time, simulated / wall time, co-simulation / lower bound (each the
-best of 3 runs).
+best of 3 runs), and each run's own ratio (the spread of this shared VM).
 Targets (issue: co-simulation benchmark): >= 2 x real time, <= 1.5 x lower bound.
 """
 
@@ -62,6 +62,7 @@ def main(argv=None) -> int:
     # step callback), so that a slow phase of this shared VM hits both alike; its time is
     # taken out of the co-simulation's wall time.  Best of 3 runs.
     wall = wall_lb = np.inf
+    per_run = []  # (co-simulation, lower bound) wall times of each run
     for _ in range(repeat):
         inside = [0.0]  # lower-bound time spent inside the co-simulation's wall time
 
@@ -70,8 +71,8 @@ def main(argv=None) -> int:
                 inside[0] += lb.run(chunk)
 
         result = Cosimulation(sc, fmus["Pantograph"], fmus.get("Catenary")).run(progress=False, callback=callback)
-        wall = min(wall, result.wall_time - inside[0])
-        wall_lb = min(wall_lb, inside[0] + lb.run(result.n_steps % chunk))
+        per_run.append((result.wall_time - inside[0], inside[0] + lb.run(result.n_steps % chunk)))
+        wall, wall_lb = min(wall, per_run[-1][0]), min(wall_lb, per_run[-1][1])
     steps = result.n_steps
     sim_time = steps * sc.run.dt
     evals = int(result.iterations[1:].sum())
@@ -86,6 +87,7 @@ def main(argv=None) -> int:
         ("wall, lower bound", f"{wall_lb:.3f} s  ({1e6 * wall_lb / steps:.0f} us/step)"),
         ("simulated / wall", f"{sim_time / wall:.2f} x real time   [target >= 2]"),
         ("co-simulation / lower bound", f"{wall / wall_lb:.2f}   [target <= 1.5]"),
+        ("each run (co-sim / its bound)", "  ".join(f"{w / b:.2f}" for w, b in per_run)),
     ]
     print_table("pantocat co-simulation benchmark", rows)
     return 0
