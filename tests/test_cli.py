@@ -80,17 +80,18 @@ def test_bad_scenario_exit_2_clean_message(tmp_path, capsys):
     assert "file not found" in capsys.readouterr().err
 
 
+def _console_command():
+    """The installed `pantocat` script, or the module run as a script."""
+    exe = Path(sys.executable).with_name("pantocat")
+    return [str(exe)] if exe.is_file() else [sys.executable, "-m", "pantocat.cli"]
+
+
 def test_console_script_bad_scenario_no_traceback(tmp_path):
     scen = write(tmp_path, "[run]\nspeed_kmh = 'fast'\n")
     proc = subprocess.run(_console_command() + ["run", str(scen)], capture_output=True, text=True, timeout=120)
     assert proc.returncode == 2
     assert "run.speed_kmh: must be a number" in proc.stderr
     assert "Traceback" not in proc.stderr
-
-
-def _console_command():
-    exe = Path(sys.executable).with_name("pantocat")
-    return [str(exe)] if exe.is_file() else [sys.executable, "-m", "pantocat.cli"]
 
 
 @pytest.mark.fmu

@@ -387,7 +387,7 @@ def console() -> None:
         atexit._run_exitfuncs()  # CPython: the registered handlers, in reverse order
         sys.stdout.flush()
         sys.stderr.flush()
-    except BaseException:  # a broken pipe or a failing handler: not a success  # noqa: BLE001
+    except BaseException:  # a closed or broken pipe: not a success  # noqa: BLE001
         code = code or 1
     os._exit(code)
 
